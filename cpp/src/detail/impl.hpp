@@ -1,0 +1,46 @@
+// Private: the Pinocchio objects behind mbcd::Model and mbcd::Data. Only the
+// translation units in cpp/src include this (it pulls in Pinocchio's headers).
+#pragma once
+
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/model.hpp>
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mbcd/model.hpp"
+
+namespace mbcd::detail {
+
+struct ModelImpl {
+  pinocchio::Model pin;                 // kinematics + rigid bodies + armature (= J)
+  pinocchio::Model pin_no_gravity;      // the same with zero gravity: rnea_0 of eq. 37
+  Vector fv, fc, fo;                    // friction, eq. 3
+  double sign_velocity = 0.0;           // smooth sign v_s in rad/s, 0 = exact sign
+  std::vector<std::string> joint_names;
+  std::vector<std::string> link_names;
+  std::vector<Eigen::Vector3d> axes;    // joint axis in the joint frame (revolute)
+};
+
+struct DataImpl {
+  explicit DataImpl(const ModelImpl& m);
+  pinocchio::Data pin;
+  Vector zeros;       // n zeros
+  Vector tmp_a, tmp_b, tmp_c;
+  Vector q_shift;
+  pinocchio::container::aligned_vector<pinocchio::Force> momentum_sum;   // subtree sum of I v, per body
+};
+
+/// Validates a parsed model (serial chain of revolute joints) and wraps it;
+/// `source` names the file in error messages.
+std::unique_ptr<ModelImpl> make_impl(pinocchio::Model&& pin, const std::string& source);
+
+/// sgn of the friction model: exact sign, or tanh(x / v_s) when v_s > 0.
+inline double friction_sign(double x, double v_s) noexcept {
+  if (v_s > 0.0) return std::tanh(x / v_s);
+  return (x > 0.0) - (x < 0.0);
+}
+
+}  // namespace mbcd::detail

@@ -1,0 +1,176 @@
+// mbcd::Model and mbcd::Data: construction, validation, parameters.
+#include "detail/impl.hpp"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace mbcd {
+
+namespace detail {
+
+DataImpl::DataImpl(const ModelImpl& m)
+    : pin(m.pin),
+      zeros(Vector::Zero(m.pin.nv)),
+      tmp_a(m.pin.nv), tmp_b(m.pin.nv), tmp_c(m.pin.nv), q_shift(m.pin.nq),
+      momentum_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()) {}
+
+// Checks the parsed model is a serial chain of 1-DoF revolute joints and fills
+// the mbcd-specific fields. `source` names the file in messages.
+std::unique_ptr<ModelImpl> make_impl(pinocchio::Model&& pin, const std::string& source) {
+  auto impl = std::make_unique<ModelImpl>();
+  impl->pin = std::move(pin);
+  const auto& m = impl->pin;
+  if (m.njoints <= 1) {
+    throw std::invalid_argument(source + ": no movable joint found; expected a serial chain of revolute joints");
+  }
+  pinocchio::Data d(m);
+  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(m.njoints); ++i) {
+    const std::string& name = m.names[i];
+    const std::string type = m.joints[i].shortname();
+    const bool revolute = type == "JointModelRX" || type == "JointModelRY" || type == "JointModelRZ" ||
+                          type == "JointModelRevoluteUnaligned";
+    if (!revolute) {
+      std::string what = "is of type " + type;
+      if (type.find("Prismatic") != std::string::npos || type.rfind("JointModelP", 0) == 0) {
+        what = "is prismatic";
+      } else if (type.find("RUB") != std::string::npos || type.find("Unbounded") != std::string::npos) {
+        what = "is continuous (unbounded revolute)";
+      } else if (type.find("FreeFlyer") != std::string::npos) {
+        what = "is floating";
+      }
+      throw std::invalid_argument(source + ": joint '" + name + "' " + what +
+                                  ", which is not supported; mbcd expects revolute joints with limits "
+                                  "(a continuous joint can be declared revolute with its range)");
+    }
+    if (m.parents[i] != i - 1) {
+      throw std::invalid_argument(source + ": joint '" + name + "' does not continue the chain of joint '" +
+                                  m.names[i - 1] + "'; mbcd expects a serial chain");
+    }
+    impl->joint_names.push_back(name);
+    // Axis of the revolute joint in its own frame, read once from the motion subspace.
+    Eigen::VectorXd qn = pinocchio::neutral(m);
+    m.joints[i].calc(d.joints[i].derived(), qn);
+    const Eigen::Matrix<double, 6, 1> S = d.joints[i].S().matrix().col(0);
+    impl->axes.push_back(S.tail<3>());
+  }
+  // Body (link) names: the first frame of type BODY attached to each joint.
+  impl->link_names.assign(static_cast<std::size_t>(m.nv), std::string());
+  for (const auto& f : m.frames) {
+    if (f.type == pinocchio::BODY && f.parentJoint >= 1) {
+      auto& slot = impl->link_names[f.parentJoint - 1];
+      if (slot.empty()) slot = f.name;
+    }
+  }
+  impl->fv = Vector::Zero(m.nv);
+  impl->fc = Vector::Zero(m.nv);
+  impl->fo = Vector::Zero(m.nv);
+  impl->pin_no_gravity = impl->pin;
+  impl->pin_no_gravity.gravity.setZero();
+  return impl;
+}
+
+}  // namespace detail
+
+Model::Model(std::unique_ptr<detail::ModelImpl> impl) : impl_(std::move(impl)) {}
+Model::Model(const Model& other) : impl_(std::make_unique<detail::ModelImpl>(*other.impl_)) {}
+Model& Model::operator=(const Model& other) {
+  if (this != &other) impl_ = std::make_unique<detail::ModelImpl>(*other.impl_);
+  return *this;
+}
+Model::Model(Model&&) noexcept = default;
+Model& Model::operator=(Model&&) noexcept = default;
+Model::~Model() = default;
+
+int Model::nv() const noexcept { return impl_->pin.nv; }
+const std::vector<std::string>& Model::joint_names() const noexcept { return impl_->joint_names; }
+const std::vector<std::string>& Model::link_names() const noexcept { return impl_->link_names; }
+
+Vector Model::standard_parameters() const {
+  const auto& m = impl_->pin;
+  Vector pi(kParametersPerJoint * m.nv);
+  for (int j = 0; j < m.nv; ++j) {
+    const auto dyn = m.inertias[j + 1].toDynamicParameters();  // [m, h, Ixx Ixy Iyy Ixz Iyz Izz] at frame origin
+    auto b = pi.segment<kParametersPerJoint>(kParametersPerJoint * j);
+    b[kIxx] = dyn[4]; b[kIxy] = dyn[5]; b[kIxz] = dyn[7];
+    b[kIyy] = dyn[6]; b[kIyz] = dyn[8]; b[kIzz] = dyn[9];
+    b[kHx] = dyn[1]; b[kHy] = dyn[2]; b[kHz] = dyn[3]; b[kMass] = dyn[0];
+    b[kRotorInertia] = m.armature[j];
+    b[kViscous] = impl_->fv[j]; b[kCoulomb] = impl_->fc[j]; b[kOffset] = impl_->fo[j];
+  }
+  return pi;
+}
+
+void Model::set_standard_parameters(const ConstVectorRef& pi) {
+  auto& m = impl_->pin;
+  if (pi.size() != kParametersPerJoint * m.nv) {
+    std::ostringstream os;
+    os << "standard parameter vector has " << pi.size() << " entries; expected 14 per joint = "
+       << kParametersPerJoint * m.nv;
+    throw std::invalid_argument(os.str());
+  }
+  for (int j = 0; j < m.nv; ++j) {
+    const auto b = pi.segment<kParametersPerJoint>(kParametersPerJoint * j);
+    if (!b.allFinite()) {
+      throw std::invalid_argument("standard parameters of joint '" + impl_->joint_names[j] + "' are not finite");
+    }
+    const double mass = b[kMass];
+    const Eigen::Vector3d h(b[kHx], b[kHy], b[kHz]);
+    if (std::abs(mass) < 1e-12 && h.norm() > 1e-12) {
+      throw std::invalid_argument("link of joint '" + impl_->joint_names[j] +
+                                  "' has zero mass but a non-zero first moment h; no rigid body has that");
+    }
+    Eigen::Matrix<double, 10, 1> dyn;
+    dyn << mass, b[kHx], b[kHy], b[kHz], b[kIxx], b[kIxy], b[kIyy], b[kIxz], b[kIyz], b[kIzz];
+    if (std::abs(mass) < 1e-12) {
+      // Massless link: Pinocchio stores the lever h/m, so build it directly about the origin.
+      pinocchio::Symmetric3 I(b[kIxx], b[kIxy], b[kIyy], b[kIxz], b[kIyz], b[kIzz]);
+      m.inertias[j + 1] = pinocchio::Inertia(0.0, Eigen::Vector3d::Zero(), I);
+    } else {
+      m.inertias[j + 1] = pinocchio::Inertia::FromDynamicParameters(dyn);
+    }
+    m.armature[j] = b[kRotorInertia];
+    impl_->fv[j] = b[kViscous];
+    impl_->fc[j] = b[kCoulomb];
+    impl_->fo[j] = b[kOffset];
+  }
+  sync_gravity_free_copy();
+}
+
+void Model::sync_gravity_free_copy() {
+  impl_->pin_no_gravity = impl_->pin;
+  impl_->pin_no_gravity.gravity.setZero();
+}
+
+double Model::friction_sign_velocity() const noexcept { return impl_->sign_velocity; }
+void Model::set_friction_sign_velocity(double v_s) {
+  if (!(v_s >= 0.0) || !std::isfinite(v_s)) {
+    throw std::invalid_argument("friction sign velocity must be finite and >= 0 rad/s");
+  }
+  impl_->sign_velocity = v_s;
+}
+
+Eigen::Vector3d Model::gravity() const noexcept { return impl_->pin.gravity.linear(); }
+void Model::set_gravity(const Eigen::Vector3d& g) {
+  if (!g.allFinite()) throw std::invalid_argument("gravity must be finite");
+  impl_->pin.gravity.linear(g);
+}
+
+Vector Model::position_lower() const { return impl_->pin.lowerPositionLimit; }
+Vector Model::position_upper() const { return impl_->pin.upperPositionLimit; }
+Vector Model::velocity_limit() const { return impl_->pin.velocityLimit; }
+Vector Model::effort_limit() const { return impl_->pin.effortLimit; }
+
+Data::Data(const Model& model) : impl_(std::make_unique<detail::DataImpl>(model.impl())) {}
+Data::Data(const Data& other) : impl_(std::make_unique<detail::DataImpl>(*other.impl_)) {}
+Data& Data::operator=(const Data& other) {
+  if (this != &other) impl_ = std::make_unique<detail::DataImpl>(*other.impl_);
+  return *this;
+}
+Data::Data(Data&&) noexcept = default;
+Data& Data::operator=(Data&&) noexcept = default;
+Data::~Data() = default;
+int Data::nv() const noexcept { return static_cast<int>(impl_->zeros.size()); }
+
+}  // namespace mbcd

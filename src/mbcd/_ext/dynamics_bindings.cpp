@@ -1,0 +1,245 @@
+// Bindings of mbcd::Model, mbcd::Data and the dynamics functions (per sample and batched).
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include "batch.hpp"
+#include "mbcd/dynamics.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using mbcd::py::RowsIn;
+
+namespace {
+
+using CVec = Eigen::Ref<const Eigen::VectorXd>;
+
+void check_q(const mbcd::Model& m, const CVec& v, const char* name) {
+  mbcd::py::check_size(v.size(), m.nv(), name);
+}
+
+template <class F>
+nb::object batch_vector(const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, F&& f) {
+  const std::size_t n = static_cast<std::size_t>(model.nv());
+  auto Q = mbcd::py::rows(q, n, "q");
+  auto out = mbcd::py::new_array({q.shape(0), n});
+  Eigen::Map<mbcd::py::RowMajor> O(out.data(), Q.rows(), Q.cols());
+  Eigen::VectorXd qi(n), res(n);
+  {
+    nb::gil_scoped_release release;
+    for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+      qi = Q.row(k).transpose();
+      f(qi, k, res);
+      O.row(k) = res.transpose();
+    }
+  }
+  return nb::cast(out);
+}
+
+}  // namespace
+
+void bind_dynamics(nb::module_& m) {
+  nb::class_<mbcd::Model>(m, "Model",
+                          "Immutable robot description: serial chain of revolute joints with rigid-body, "
+                          "rotor-inertia and friction parameters (paper eqs. 1, 3).")
+      .def_static("from_urdf_file", &mbcd::Model::from_urdf_file, "path"_a)
+      .def_static("from_urdf_string", &mbcd::Model::from_urdf_string, "xml"_a, "source"_a = "<string>")
+      .def_static("from_mjcf_file", &mbcd::Model::from_mjcf_file, "path"_a)
+      .def("copy", [](const mbcd::Model& self) { return mbcd::Model(self); })
+      .def_prop_ro("nv", &mbcd::Model::nv)
+      .def_prop_ro("joint_names", &mbcd::Model::joint_names)
+      .def_prop_ro("link_names", &mbcd::Model::link_names)
+      .def("standard_parameters", &mbcd::Model::standard_parameters)
+      .def("set_standard_parameters", [](mbcd::Model& self, const CVec& pi) { self.set_standard_parameters(pi); },
+           "pi"_a)
+      .def_prop_rw("friction_sign_velocity", &mbcd::Model::friction_sign_velocity,
+                   &mbcd::Model::set_friction_sign_velocity, "Smooth-sign velocity v_s in rad/s (0: exact sign).")
+      .def_prop_rw("gravity", &mbcd::Model::gravity,
+                   [](mbcd::Model& self, const Eigen::Vector3d& g) { self.set_gravity(g); }, "m/s^2, base frame")
+      .def_prop_ro("position_lower", &mbcd::Model::position_lower)
+      .def_prop_ro("position_upper", &mbcd::Model::position_upper)
+      .def_prop_ro("velocity_limit", &mbcd::Model::velocity_limit)
+      .def_prop_ro("effort_limit", &mbcd::Model::effort_limit);
+
+  nb::class_<mbcd::Data>(m, "Data", "Workspace for the dynamics functions of one Model.")
+      .def(nb::init<const mbcd::Model&>(), "model"_a)
+      .def_prop_ro("nv", &mbcd::Data::nv);
+
+  m.def("mass_matrix",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q) {
+          check_q(model, q, "q");
+          Eigen::MatrixXd M(model.nv(), model.nv());
+          mbcd::mass_matrix(model, data, q, M);
+          return M;
+        },
+        "model"_a, "data"_a, "q"_a, "M(q) with rotor inertia, kg*m^2 (eq. 1).");
+  m.def("momentum",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd) {
+          check_q(model, q, "q");
+          check_q(model, qd, "qd");
+          Eigen::VectorXd p(model.nv());
+          mbcd::momentum(model, data, q, qd, p);
+          return p;
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "p = M(q) qd, N*m*s (eq. 22).");
+  m.def("gravity",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q) {
+          check_q(model, q, "q");
+          Eigen::VectorXd g(model.nv());
+          mbcd::gravity(model, data, q, g);
+          return g;
+        },
+        "model"_a, "data"_a, "q"_a, "g(q), N*m.");
+  m.def("coriolis",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd) {
+          check_q(model, q, "q");
+          check_q(model, qd, "qd");
+          Eigen::VectorXd c(model.nv());
+          mbcd::coriolis(model, data, q, qd, c);
+          return c;
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "C(q, qd) qd, N*m.");
+  m.def("coriolis_transpose_qd",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd, bool finite_difference,
+           double step) {
+          check_q(model, q, "q");
+          check_q(model, qd, "qd");
+          Eigen::VectorXd c(model.nv());
+          if (finite_difference) {
+            mbcd::coriolis_transpose_qd_fd(model, data, q, qd, c, step);
+          } else {
+            mbcd::coriolis_transpose_qd(model, data, q, qd, c);
+          }
+          return c;
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "finite_difference"_a = false, "step"_a = 1e-6,
+        "C(q, qd)^T qd, N*m: analytic, or the finite-difference scheme of eq. 37.");
+  m.def("friction",
+        [](const mbcd::Model& model, const CVec& qd) {
+          check_q(model, qd, "qd");
+          Eigen::VectorXd f(model.nv());
+          mbcd::friction(model, qd, f);
+          return f;
+        },
+        "model"_a, "qd"_a, "F(qd) = fv qd + fc sgn(qd) + fo, N*m.");
+  m.def("inverse_dynamics",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd, const CVec& qdd) {
+          check_q(model, q, "q");
+          check_q(model, qd, "qd");
+          check_q(model, qdd, "qdd");
+          Eigen::VectorXd tau(model.nv());
+          mbcd::inverse_dynamics(model, data, q, qd, qdd, tau);
+          return tau;
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "qdd"_a, "tau = M qdd + C qd + F(qd) + g, N*m (eq. 1).");
+  m.def("regressor",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd, const CVec& qdd) {
+          check_q(model, q, "q");
+          check_q(model, qd, "qd");
+          check_q(model, qdd, "qdd");
+          Eigen::MatrixXd Y(model.nv(), mbcd::kParametersPerJoint * model.nv());
+          mbcd::regressor(model, data, q, qd, qdd, Y);
+          return Y;
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "qdd"_a, "Y(q, qd, qdd), n x 14n (eq. 2).");
+
+  // ---- batch versions over (N, n) arrays, looping in C++ ----
+  m.def("gravity_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q) {
+          return batch_vector(model, data, q, [&](const Eigen::VectorXd& qi, Eigen::Index, Eigen::VectorXd& r) {
+            mbcd::gravity(model, data, qi, r);
+          });
+        },
+        "model"_a, "data"_a, "q"_a);
+  m.def("friction_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& qd) {
+          return batch_vector(model, data, qd, [&](const Eigen::VectorXd& v, Eigen::Index, Eigen::VectorXd& r) {
+            mbcd::friction(model, v, r);
+          });
+        },
+        "model"_a, "data"_a, "qd"_a);
+
+  auto two_arg = [&m](const char* name, auto fn) {
+    m.def(name,
+          [fn](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, const RowsIn& qd) {
+            const std::size_t n = static_cast<std::size_t>(model.nv());
+            mbcd::py::same_rows(q, qd, "q", "qd");
+            auto QD = mbcd::py::rows(qd, n, "qd");
+            Eigen::VectorXd v(n);
+            return batch_vector(model, data, q, [&](const Eigen::VectorXd& qi, Eigen::Index k, Eigen::VectorXd& r) {
+              v = QD.row(k).transpose();
+              fn(model, data, qi, v, r);
+            });
+          },
+          "model"_a, "data"_a, "q"_a, "qd"_a);
+  };
+  two_arg("momentum_batch", [](const mbcd::Model& mo, mbcd::Data& d, const Eigen::VectorXd& q,
+                               const Eigen::VectorXd& qd, Eigen::VectorXd& r) { mbcd::momentum(mo, d, q, qd, r); });
+  two_arg("coriolis_batch", [](const mbcd::Model& mo, mbcd::Data& d, const Eigen::VectorXd& q,
+                               const Eigen::VectorXd& qd, Eigen::VectorXd& r) { mbcd::coriolis(mo, d, q, qd, r); });
+  two_arg("coriolis_transpose_qd_batch",
+          [](const mbcd::Model& mo, mbcd::Data& d, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+             Eigen::VectorXd& r) { mbcd::coriolis_transpose_qd(mo, d, q, qd, r); });
+
+  m.def("inverse_dynamics_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, const RowsIn& qd, const RowsIn& qdd) {
+          const std::size_t n = static_cast<std::size_t>(model.nv());
+          mbcd::py::same_rows(q, qd, "q", "qd");
+          mbcd::py::same_rows(q, qdd, "q", "qdd");
+          auto QD = mbcd::py::rows(qd, n, "qd");
+          auto QDD = mbcd::py::rows(qdd, n, "qdd");
+          Eigen::VectorXd v(n), a(n);
+          return batch_vector(model, data, q, [&](const Eigen::VectorXd& qi, Eigen::Index k, Eigen::VectorXd& r) {
+            v = QD.row(k).transpose();
+            a = QDD.row(k).transpose();
+            mbcd::inverse_dynamics(model, data, qi, v, a, r);
+          });
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "qdd"_a);
+
+  m.def("mass_matrix_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q) {
+          const std::size_t n = static_cast<std::size_t>(model.nv());
+          auto Q = mbcd::py::rows(q, n, "q");
+          auto out = mbcd::py::new_array({q.shape(0), n, n});
+          Eigen::VectorXd qi(n);
+          Eigen::MatrixXd M(n, n);
+          {
+            nb::gil_scoped_release release;
+            for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+              qi = Q.row(k).transpose();
+              mbcd::mass_matrix(model, data, qi, M);
+              Eigen::Map<mbcd::py::RowMajor>(out.data() + k * n * n, n, n) = M;
+            }
+          }
+          return nb::cast(out);
+        },
+        "model"_a, "data"_a, "q"_a);
+
+  m.def("regressor_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, const RowsIn& qd, const RowsIn& qdd) {
+          const std::size_t n = static_cast<std::size_t>(model.nv());
+          const std::size_t p = mbcd::kParametersPerJoint * n;
+          mbcd::py::same_rows(q, qd, "q", "qd");
+          mbcd::py::same_rows(q, qdd, "q", "qdd");
+          auto Q = mbcd::py::rows(q, n, "q");
+          auto QD = mbcd::py::rows(qd, n, "qd");
+          auto QDD = mbcd::py::rows(qdd, n, "qdd");
+          // Stacked regressor W = [Y(0); Y(1); ...], shape (N*n, 14n): eq. 5's observation matrix.
+          auto out = mbcd::py::new_array({q.shape(0) * n, p});
+          Eigen::VectorXd qi(n), v(n), a(n);
+          Eigen::MatrixXd Y(n, p);
+          {
+            nb::gil_scoped_release release;
+            for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+              qi = Q.row(k).transpose();
+              v = QD.row(k).transpose();
+              a = QDD.row(k).transpose();
+              mbcd::regressor(model, data, qi, v, a, Y);
+              Eigen::Map<mbcd::py::RowMajor>(out.data() + k * n * p, n, p) = Y;
+            }
+          }
+          return nb::cast(out);
+        },
+        "model"_a, "data"_a, "q"_a, "qd"_a, "qdd"_a,
+        "Stacked regressor (N*n, 14n): rows k*n..k*n+n-1 are Y(q_k, qd_k, qdd_k).");
+}

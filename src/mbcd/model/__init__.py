@@ -1,0 +1,20 @@
+"""Robot descriptions and their parameters (paper eqs. 1-3). Imports no other mbcd layer."""
+from .parameters import (
+    PARAMETER_NAMES,
+    PARAMETERS_PER_JOINT,
+    StandardParameters,
+    parameter_labels,
+    pseudo_inertia,
+    rigid_body_block,
+)
+from .robot import Robot
+
+__all__ = [
+    "Robot",
+    "StandardParameters",
+    "PARAMETER_NAMES",
+    "PARAMETERS_PER_JOINT",
+    "parameter_labels",
+    "pseudo_inertia",
+    "rigid_body_block",
+]

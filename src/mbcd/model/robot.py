@@ -1,0 +1,254 @@
+"""Robot: a serial arm's description plus its dynamics, evaluated by the C++ core.
+
+Every dynamics term takes one sample (arrays of shape (n,)) or a whole run
+(arrays of shape (N, n)); the batch form loops in C++.
+"""
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from .. import _core
+from ..errors import ModelError
+from .parameters import PARAMETERS_PER_JOINT, StandardParameters
+
+
+def _as_rows(x, n: int, name: str) -> tuple[np.ndarray, bool]:
+    a = np.ascontiguousarray(x, dtype=float)
+    if a.ndim == 1:
+        if a.shape[0] != n:
+            raise ValueError(f"{name} has {a.shape[0]} entries; expected {n} (one per joint)")
+        return a, False
+    if a.ndim == 2:
+        if a.shape[1] != n:
+            raise ValueError(f"{name} has shape {a.shape}; expected (N, {n})")
+        return a, True
+    raise ValueError(f"{name} must be (n,) or (N, n); got shape {a.shape}")
+
+
+class Robot:
+    """A serial chain of revolute joints (URDF or MJCF) with its dynamic parameters.
+
+    Parameters live in the C++ model; :attr:`parameters` returns the 14n standard
+    vector of eq. 3 and :meth:`set_parameters` replaces it. One Robot owns one
+    workspace, so a Robot is not meant to be shared between threads (use
+    :meth:`copy`).
+    """
+
+    def __init__(self, core_model: "_core.Model", *, name: str, source: str | None = None,
+                 acceleration_limit=None):
+        self._model = core_model
+        self._data = _core.Data(core_model)
+        self.name = name
+        self.source = source
+        n = core_model.nv
+        self.acceleration_limit = (
+            np.full(n, np.inf) if acceleration_limit is None else np.asarray(acceleration_limit, float)
+        )
+
+    # ---------------------------------------------------------------- loading
+    @classmethod
+    def from_urdf(cls, path, *, fixed_joints=(), name: str | None = None) -> "Robot":
+        """Load a URDF file. ``fixed_joints`` names joints to lock (e.g. gripper fingers),
+        which are turned into fixed joints before parsing (at their zero position)."""
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"{path}: URDF file not found")
+        text = path.read_text()
+        return cls.from_urdf_string(text, source=str(path), fixed_joints=fixed_joints, name=name)
+
+    @classmethod
+    def from_urdf_string(cls, xml: str, *, source: str = "<string>", fixed_joints=(),
+                         name: str | None = None) -> "Robot":
+        try:
+            root = ET.fromstring(xml)
+        except ET.ParseError as exc:
+            raise ModelError(f"{source}: not valid XML: {exc}") from exc
+        if root.tag != "robot":
+            raise ModelError(f"{source}: root element is <{root.tag}>; expected <robot> (URDF)")
+        joints = {j.get("name"): j for j in root.iter("joint")}
+        for jn in fixed_joints:
+            if jn not in joints:
+                raise ModelError(f"{source}: joint '{jn}' to lock does not exist; joints are {sorted(joints)}")
+            joints[jn].set("type", "fixed")
+        if fixed_joints:
+            xml = ET.tostring(root, encoding="unicode")
+        try:
+            core = _core.Model.from_urdf_string(xml, source)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from exc
+        return cls(core, name=name or root.get("name") or Path(source).stem, source=source)
+
+    @classmethod
+    def from_mjcf(cls, path, *, name: str | None = None) -> "Robot":
+        """Load an MJCF (MuJoCo XML) file with Pinocchio's MJCF parser."""
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"{path}: MJCF file not found")
+        try:
+            core = _core.Model.from_mjcf_file(str(path))
+        except ValueError as exc:
+            raise ModelError(str(exc)) from exc
+        m = re.search(r'<mujoco[^>]*model="([^"]+)"', path.read_text())
+        return cls(core, name=name or (m.group(1) if m else path.stem), source=str(path))
+
+    def copy(self) -> "Robot":
+        """An independent Robot (own parameters and workspace)."""
+        return Robot(self._model.copy(), name=self.name, source=self.source,
+                     acceleration_limit=self.acceleration_limit.copy())
+
+    # ---------------------------------------------------------------- description
+    @property
+    def core(self) -> "_core.Model":
+        """The C++ model (shared by observers built on this robot)."""
+        return self._model
+
+    @property
+    def n_joints(self) -> int:
+        return self._model.nv
+
+    n = n_joints
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self._model.joint_names)
+
+    @property
+    def link_names(self) -> list[str]:
+        return list(self._model.link_names)
+
+    @property
+    def position_lower(self) -> np.ndarray:
+        """Lower joint limits, rad (-inf where the description has none)."""
+        return np.asarray(self._model.position_lower)
+
+    @property
+    def position_upper(self) -> np.ndarray:
+        return np.asarray(self._model.position_upper)
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """rad/s"""
+        return np.asarray(self._model.velocity_limit)
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """N*m"""
+        return np.asarray(self._model.effort_limit)
+
+    @property
+    def parameters(self) -> StandardParameters:
+        """A copy of the 14n standard parameters (eq. 3)."""
+        return StandardParameters(self._model.standard_parameters())
+
+    def set_parameters(self, pi) -> None:
+        """Replace the 14n standard parameters (eq. 3)."""
+        v = pi.vector if isinstance(pi, StandardParameters) else np.asarray(pi, float)
+        if v.shape != (PARAMETERS_PER_JOINT * self.n_joints,):
+            raise ValueError(
+                f"parameter vector has shape {v.shape}; expected ({PARAMETERS_PER_JOINT * self.n_joints},)"
+                f" = 14 per joint for {self.n_joints} joints"
+            )
+        try:
+            self._model.set_standard_parameters(np.ascontiguousarray(v))
+        except ValueError as exc:
+            raise ModelError(str(exc)) from exc
+
+    def with_parameters(self, pi) -> "Robot":
+        r = self.copy()
+        r.set_parameters(pi)
+        return r
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the moving links, kg."""
+        return float(self.parameters.mass.sum())
+
+    @property
+    def friction_sign_velocity(self) -> float:
+        """v_s in rad/s of the smooth sign tanh(qd/v_s) in the friction model (0: exact sign)."""
+        return self._model.friction_sign_velocity
+
+    @friction_sign_velocity.setter
+    def friction_sign_velocity(self, v_s: float) -> None:
+        self._model.friction_sign_velocity = float(v_s)
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        """m/s^2 in the base frame."""
+        return np.asarray(self._model.gravity)
+
+    @gravity_vector.setter
+    def gravity_vector(self, g) -> None:
+        self._model.gravity = np.asarray(g, float)
+
+    # ---------------------------------------------------------------- dynamics
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) with rotor inertia, kg*m^2: (n, n), or (N, n, n) for q of shape (N, n)."""
+        q, batch = _as_rows(q, self.n, "q")
+        f = _core.mass_matrix_batch if batch else _core.mass_matrix
+        return f(self._model, self._data, q)
+
+    def gravity(self, q) -> np.ndarray:
+        """g(q), N*m."""
+        q, batch = _as_rows(q, self.n, "q")
+        return (_core.gravity_batch if batch else _core.gravity)(self._model, self._data, q)
+
+    def _qqd(self, fn, fb, q, qd):
+        q, b1 = _as_rows(q, self.n, "q")
+        qd, b2 = _as_rows(qd, self.n, "qd")
+        if b1 != b2:
+            raise ValueError("q and qd must both be (n,) or both (N, n)")
+        return (fb if b1 else fn)(self._model, self._data, q, qd)
+
+    def momentum(self, q, qd) -> np.ndarray:
+        """Generalized momentum p = M(q) qd, N*m*s (eq. 22)."""
+        return self._qqd(_core.momentum, _core.momentum_batch, q, qd)
+
+    def coriolis(self, q, qd) -> np.ndarray:
+        """C(q, qd) qd, N*m."""
+        return self._qqd(_core.coriolis, _core.coriolis_batch, q, qd)
+
+    def coriolis_transpose_qd(self, q, qd, method: str = "analytic", step: float = 1e-6) -> np.ndarray:
+        """C(q, qd)^T qd, N*m (eq. 23). ``method='analytic'`` (O(n) kinetic-energy
+        gradient) or ``'finite_difference'`` (eq. 37, central differences of ``step`` rad)."""
+        if method == "analytic":
+            return self._qqd(_core.coriolis_transpose_qd, _core.coriolis_transpose_qd_batch, q, qd)
+        if method == "finite_difference":
+            q, b1 = _as_rows(q, self.n, "q")
+            qd, b2 = _as_rows(qd, self.n, "qd")
+            if b1:
+                return np.stack([_core.coriolis_transpose_qd(self._model, self._data, a, b, True, step)
+                                 for a, b in zip(q, qd)])
+            return _core.coriolis_transpose_qd(self._model, self._data, q, qd, True, step)
+        raise ValueError(f"method is '{method}'; expected 'analytic' or 'finite_difference'")
+
+    def friction(self, qd) -> np.ndarray:
+        """F(qd) = fv qd + fc sgn(qd) + fo, N*m (sgn: see friction_sign_velocity)."""
+        qd, batch = _as_rows(qd, self.n, "qd")
+        if batch:
+            return _core.friction_batch(self._model, self._data, qd)
+        return _core.friction(self._model, qd)
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """tau = M qdd + C qd + F(qd) + g, N*m (eq. 1, tau_ext = 0)."""
+        q, b = _as_rows(q, self.n, "q")
+        qd, _ = _as_rows(qd, self.n, "qd")
+        qdd, _ = _as_rows(qdd, self.n, "qdd")
+        f = _core.inverse_dynamics_batch if b else _core.inverse_dynamics
+        return f(self._model, self._data, q, qd, qdd)
+
+    def regressor(self, q, qd, qdd) -> np.ndarray:
+        """Y(q, qd, qdd) (n, 14n) with Y pi = inverse_dynamics (eq. 2); for (N, n) inputs the
+        stacked observation matrix (N*n, 14n), rows k*n..k*n+n-1 belonging to sample k."""
+        q, b = _as_rows(q, self.n, "q")
+        qd, _ = _as_rows(qd, self.n, "qd")
+        qdd, _ = _as_rows(qdd, self.n, "qdd")
+        f = _core.regressor_batch if b else _core.regressor
+        return f(self._model, self._data, q, qd, qdd)
+
+    def __repr__(self) -> str:
+        return f"Robot(name={self.name!r}, n_joints={self.n_joints}, source={self.source!r})"
