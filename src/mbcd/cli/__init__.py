@@ -1,7 +1,7 @@
-"""Command-line interface (filled in below)."""
+"""Command-line interface: ``mbcd --help``. The only layer that parses arguments or prints."""
 
 
-def main():  # pragma: no cover
-    from .app import app
+def main() -> None:  # console_scripts entry point
+    from .app import run
 
-    app()
+    run()

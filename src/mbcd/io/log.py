@@ -169,7 +169,7 @@ def _as_float_array(name: str, value, ndim: int) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-@dataclass
+@dataclass(eq=False)
 class Log:
     """One run: time, joint states and optional torques/currents (SI units).
 

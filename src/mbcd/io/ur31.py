@@ -22,8 +22,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from mbcd.errors import InputError
 
 from .csv import read_bytes, read_numeric_block, strip_end

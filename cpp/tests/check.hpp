@@ -1,0 +1,37 @@
+// Minimal assertions for the C++ unit tests (ctest runs each test_*.cpp as one executable).
+#pragma once
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+namespace mbcd_test {
+
+inline int& failures() {
+  static int n = 0;
+  return n;
+}
+
+inline void check(bool ok, const char* expr, const char* file, int line, const std::string& msg = "") {
+  if (!ok) {
+    std::fprintf(stderr, "%s:%d: CHECK failed: %s %s\n", file, line, expr, msg.c_str());
+    ++failures();
+  }
+}
+
+inline int finish(const char* name) {
+  if (failures()) {
+    std::fprintf(stderr, "%s: %d check(s) failed\n", name, failures());
+    return EXIT_FAILURE;
+  }
+  std::printf("%s: all checks passed\n", name);
+  return EXIT_SUCCESS;
+}
+
+}  // namespace mbcd_test
+
+#define CHECK(expr) ::mbcd_test::check(static_cast<bool>(expr), #expr, __FILE__, __LINE__)
+#define CHECK_NEAR(a, b, tol)                                                                      \
+  ::mbcd_test::check(std::abs((a) - (b)) <= (tol), #a " ~ " #b, __FILE__, __LINE__,               \
+                     "(" + std::to_string(a) + " vs " + std::to_string(b) + ", tol " + std::to_string(tol) + ")")

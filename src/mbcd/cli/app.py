@@ -1,0 +1,52 @@
+"""The ``mbcd`` typer application: one sub-module per command group registers its commands."""
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+from ..errors import MbcdError
+
+app = typer.Typer(
+    name="mbcd",
+    help="Model-based collision detection for robot arms: identify the dynamic model, estimate "
+    "disturbance torques, detect collisions (Mamedov and Mikhel 2020).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+# Command groups, in roadmap order. A group whose module is missing is skipped so that
+# a partial checkout still gives a working CLI.
+_GROUPS = ("common", "sim", "identify", "observe", "detect", "demo", "export")
+
+for _name in _GROUPS:
+    try:
+        _mod = importlib.import_module(f"{__package__}.{_name}")
+    except ModuleNotFoundError as exc:  # only the group module itself may be absent
+        if exc.name != f"{__package__}.{_name}":
+            raise
+        continue
+    _mod.register(app)
+
+
+def run() -> None:
+    """Entry point: turns mbcd's own errors into one clear line on stderr and exit code 2."""
+    try:
+        app(standalone_mode=False)
+    except MbcdError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("aborted", err=True)
+        sys.exit(130)
+    except SystemExit:
+        raise
+    except Exception as exc:  # click usage errors carry their own exit codes
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        raise

@@ -1,0 +1,151 @@
+"""``mbcd info`` and ``mbcd convert``, plus helpers shared by the command modules."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def print_json(obj) -> None:
+    """Machine-readable output on stdout (``--json``)."""
+
+    def default(o):
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, (np.floating, np.integer, np.bool_)):
+            return o.item()
+        if isinstance(o, Path):
+            return str(o)
+        raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+    typer.echo(json.dumps(obj, default=default, allow_nan=False if _finite(obj) else True))
+
+
+def _finite(obj) -> bool:
+    try:
+        json.dumps(obj, allow_nan=False, default=lambda o: 0)
+        return True
+    except ValueError:
+        return False
+
+
+def parse_floats(text: Optional[str], n: Optional[int] = None, name: str = "value") -> Optional[np.ndarray]:
+    """'10,10.7,8.46' -> array; checks the count when n is given."""
+    from ..errors import InputError
+
+    if text is None:
+        return None
+    try:
+        v = np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError as exc:
+        raise InputError(f"{name} '{text}' is not a comma-separated list of numbers") from exc
+    if n is not None and v.size != n:
+        raise InputError(f"{name} has {v.size} values; expected {n} (one per joint)")
+    return v
+
+
+def robot_info(robot) -> dict:
+    from ..model import PARAMETERS_PER_JOINT
+
+    n = robot.n_joints
+    info = {
+        "robot": robot.name,
+        "source": robot.source,
+        "joints": robot.joint_names,
+        "links": robot.link_names,
+        "n_joints": n,
+        "position_lower": robot.position_lower,
+        "position_upper": robot.position_upper,
+        "velocity_limit": robot.velocity_limit,
+        "effort_limit": robot.effort_limit,
+        "total_mass": robot.total_mass,
+        "n_standard_parameters": PARAMETERS_PER_JOINT * n,
+    }
+    try:
+        from ..identification.base_parameters import compute_base_parameters
+
+        bp = compute_base_parameters(robot)
+        info["n_base_parameters"] = int(bp.n_base)
+    except ImportError:
+        pass
+    return info
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def info(
+        robot: str = typer.Argument(..., help="Bundled robot name (ur10e, panda), URDF/MJCF path, or a log file"),
+        json_out: bool = typer.Option(False, "--json", help="Print machine-readable JSON on stdout"),
+        format: Optional[str] = typer.Option(None, "--format", help="Log format if ROBOT is a log (csv, parquet, ur31)"),
+    ):
+        """Joints, limits, total mass and parameter counts of a robot, or a summary of a log."""
+        from ..robots import BUNDLED, load_robot
+
+        p = Path(robot)
+        is_log = robot.lower() not in BUNDLED and p.suffix.lower() in (".csv", ".parquet") or format
+        if is_log:
+            from ..io import read_log
+
+            log = read_log(p, format=format)
+            d = {
+                "file": str(p),
+                "n_samples": log.n_samples,
+                "n_joints": log.n_joints,
+                "duration": log.duration,
+                "dt_median": log.dt,
+                "columns": [k for k in ("tau", "current", "i_target", "tau_target", "tau_ext", "collision")
+                            if getattr(log, k) is not None],
+                "meta": log.meta,
+            }
+            if json_out:
+                print_json(d)
+            else:
+                for k, v in d.items():
+                    console.print(f"[bold]{k}[/]: {v}")
+            return
+        r = load_robot(robot)
+        d = robot_info(r)
+        if json_out:
+            print_json(d)
+            return
+        console.print(f"[bold]{d['robot']}[/] ({d['source']}): {d['n_joints']} revolute joints, "
+                      f"moving mass {d['total_mass']:.3f} kg")
+        t = Table("joint", "link", "q min (rad)", "q max (rad)", "qd max (rad/s)", "tau max (N*m)")
+        for j in range(d["n_joints"]):
+            t.add_row(d["joints"][j], d["links"][j], f"{d['position_lower'][j]:.4f}",
+                      f"{d['position_upper'][j]:.4f}", f"{d['velocity_limit'][j]:.3f}",
+                      f"{d['effort_limit'][j]:.1f}")
+        console.print(t)
+        line = f"standard parameters: {d['n_standard_parameters']} (14 per joint, eq. 3)"
+        if "n_base_parameters" in d:
+            line += f"; base parameters: {d['n_base_parameters']}"
+        console.print(line)
+
+    @app.command()
+    def convert(
+        src: Path = typer.Argument(..., help="Input log"),
+        dst: Path = typer.Argument(..., help="Output log (.csv or .parquet)"),
+        format: Optional[str] = typer.Option(None, "--format", help="Input format: csv (default), parquet, ur31"),
+        rows: Optional[str] = typer.Option(None, "--rows", help="Row range A:B, 1-based inclusive"),
+        drive_gains: Optional[str] = typer.Option(None, "--drive-gains", help="K1,..,Kn in N*m/A: tau = K*i"),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace DST if it exists"),
+        json_out: bool = typer.Option(False, "--json"),
+    ):
+        """Convert a log between formats (project CSV, Parquet, UR 31-column)."""
+        from ..io import read_log, write_log
+
+        log = read_log(src, format=format, rows=rows, drive_gains=parse_floats(drive_gains, name="--drive-gains"))
+        write_log(log, dst, overwrite=overwrite)
+        if json_out:
+            print_json({"input": str(src), "output": str(dst), "n_samples": log.n_samples,
+                        "n_joints": log.n_joints})
+        else:
+            console.print(f"wrote {dst} ({log.n_samples} samples, {log.n_joints} joints)")
