@@ -25,6 +25,10 @@ endforeach()
 file(GLOB MBCD_OBSERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/observers/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/src/detection/*.cpp)
 
+if(NOT DEFINED MBCD_INSTALL_PREFIX_SUBDIR)
+  set(MBCD_INSTALL_PREFIX_SUBDIR "")
+endif()
+
 add_library(mbcd_core STATIC ${MBCD_CORE_SOURCES} ${MBCD_OBSERVER_SOURCES})
 add_library(mbcd::core ALIAS mbcd_core)
 set_target_properties(mbcd_core PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME core)
@@ -32,15 +36,11 @@ target_compile_features(mbcd_core PUBLIC cxx_std_17)
 # -O3 but never -march=native: the prebuilt libpinocchio then crashes at run time.
 target_compile_options(mbcd_core PRIVATE $<$<CONFIG:Release>:-O3> -Wall -Wextra -Wno-unused-parameter)
 target_include_directories(mbcd_core
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${MBCD_INSTALL_PREFIX_SUBDIR}include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(mbcd_core PUBLIC pinocchio::pinocchio)
 
 include(CMakePackageConfigHelpers)
-include(GNUInstallDirs)
-if(NOT DEFINED MBCD_INSTALL_PREFIX_SUBDIR)
-  set(MBCD_INSTALL_PREFIX_SUBDIR "")
-endif()
 install(TARGETS mbcd_core EXPORT mbcdTargets
         ARCHIVE DESTINATION ${MBCD_INSTALL_PREFIX_SUBDIR}lib
         INCLUDES DESTINATION ${MBCD_INSTALL_PREFIX_SUBDIR}include)

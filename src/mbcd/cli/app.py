@@ -28,7 +28,9 @@ for _name in _GROUPS:
         if exc.name != f"{__package__}.{_name}":
             raise
         continue
-    _mod.register(app)
+    _register = getattr(_mod, "register", None)
+    if _register is not None:
+        _register(app)
 
 
 def run() -> None:

@@ -1,0 +1,98 @@
+// Filtered dynamics observer, eqs. 31-35 (see the header).
+#include "mbcd/observers/filtered_dynamics.hpp"
+
+#include <stdexcept>
+#include <string>
+
+namespace mbcd {
+
+namespace {
+void check_positive(const Vector& v, int n, const char* name) {
+  if (v.size() != n) {
+    throw std::invalid_argument(std::string("FilteredDynamicsObserver: ") + name + " has " +
+                                std::to_string(v.size()) + " entries; expected " + std::to_string(n) +
+                                " (one per joint, rad/s)");
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!(v[i] > 0.0) || !std::isfinite(v[i])) {
+      throw std::invalid_argument(std::string("FilteredDynamicsObserver: ") + name + "[" + std::to_string(i) +
+                                  "] = " + std::to_string(v[i]) + "; expected a finite value > 0 (rad/s)");
+    }
+  }
+}
+}  // namespace
+
+FilteredDynamicsObserver::FilteredDynamicsObserver(const Model& model, Config config)
+    : Observer(model), cfg_(std::move(config)) {
+  check_positive(cfg_.cutoff, n_, "cutoff");
+  band_ = cfg_.lower_cutoff.size() > 0;
+  if (band_) check_positive(cfg_.lower_cutoff, n_, "lower_cutoff");
+  set_coriolis(cfg_.coriolis, cfg_.fd_step);
+  for (Vector* v : {&k1_, &k2_, &omega_, &hk1_, &hk2_, &y1_, &x1_, &y2_, &x2_, &hy_, &hx_, &p_, &ctqd_, &g_, &f_,
+                    &x_}) {
+    *v = Vector::Zero(n_);
+  }
+}
+
+void FilteredDynamicsObserver::coefficients(double dt) noexcept {
+  if (dt == coef_dt_) return;
+  coef_dt_ = dt;
+  for (int i = 0; i < n_; ++i) {
+    omega_[i] = detail::bilinear_lowpass(cfg_.cutoff[i], dt, cfg_.prewarp, k1_[i], k2_[i]);
+    if (band_) {
+      double a1, a2;
+      detail::bilinear_lowpass(cfg_.lower_cutoff[i], dt, cfg_.prewarp, a1, a2);
+      // high-pass s/(s+W): y_k = k1 y_{k-1} + a/(a+W) (x_k - x_{k-1}), a/(a+W) = (1 + k1)/2
+      hk1_[i] = a1;
+      hk2_[i] = 0.5 * (1.0 + a1);
+    }
+  }
+}
+
+void FilteredDynamicsObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
+                                     const ConstVectorRef& tau) noexcept {
+  momentum(model_, data_, q, qd, p_);
+  coriolis_transpose(q, qd, ctqd_);
+  gravity(model_, data_, q, g_);
+  friction(model_, qd, f_);
+  x_ = f_ + g_ - ctqd_ - tau;  // input of F in eq. 35
+}
+
+void FilteredDynamicsObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
+                                          const ConstVectorRef& tau) noexcept {
+  drive(q, qd, tau);
+  coef_dt_ = -1.0;
+  x1_ = x_;
+  y1_.setZero();
+  x2_ = p_;
+  // The realised cut-off W depends on dt (prewarping), unknown at the first call:
+  // keep y2 + W p = 0 by storing -p and scaling by W in update().
+  y2_ = -p_;  // in units of W: y2_true = W * y2_
+  hx_.setZero();
+  hy_.setZero();
+  first_ = true;
+}
+
+void FilteredDynamicsObserver::update(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau,
+                                      double dt) noexcept {
+  coefficients(dt);
+  drive(q, qd, tau);
+  for (int i = 0; i < n_; ++i) {
+    const double W = omega_[i];
+    if (first_) y2_[i] *= W;
+    y1_[i] = k1_[i] * y1_[i] + k2_[i] * (x_[i] + x1_[i]);
+    y2_[i] = k1_[i] * y2_[i] - W * k2_[i] * (p_[i] + x2_[i]);
+    x1_[i] = x_[i];
+    x2_[i] = p_[i];
+    double r = y1_[i] + y2_[i] + W * p_[i];
+    if (band_) {
+      hy_[i] = hk1_[i] * hy_[i] + hk2_[i] * (r - hx_[i]);
+      hx_[i] = r;
+      r = hy_[i];
+    }
+    tau_d_[i] = r;
+  }
+  first_ = false;
+}
+
+}  // namespace mbcd

@@ -1,0 +1,60 @@
+// Momentum observer, eq. 25 (see the header for the discretisation).
+#include "mbcd/observers/momentum.hpp"
+
+#include <stdexcept>
+#include <string>
+
+namespace mbcd {
+
+MomentumObserver::MomentumObserver(const Model& model, Config config)
+    : Observer(model), cfg_(std::move(config)) {
+  if (cfg_.gain.size() != n_) {
+    throw std::invalid_argument("MomentumObserver: gain has " + std::to_string(cfg_.gain.size()) +
+                                " entries; expected " + std::to_string(n_) + " (one per joint, 1/s)");
+  }
+  for (int i = 0; i < n_; ++i) {
+    if (!(cfg_.gain[i] > 0.0) || !std::isfinite(cfg_.gain[i])) {
+      throw std::invalid_argument("MomentumObserver: gain[" + std::to_string(i) + "] = " +
+                                  std::to_string(cfg_.gain[i]) + "; expected a finite value > 0 (1/s)");
+    }
+  }
+  set_coriolis(cfg_.coriolis, cfg_.fd_step);
+  integral_ = Vector::Zero(n_);
+  b_prev_ = Vector::Zero(n_);
+  p_ = Vector::Zero(n_);
+  ctqd_ = Vector::Zero(n_);
+  g_ = Vector::Zero(n_);
+  f_ = Vector::Zero(n_);
+  b_ = Vector::Zero(n_);
+}
+
+void MomentumObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau) noexcept {
+  momentum(model_, data_, q, qd, p_);
+  coriolis_transpose(q, qd, ctqd_);
+  gravity(model_, data_, q, g_);
+  friction(model_, qd, f_);
+  b_ = tau + ctqd_ - g_ - f_;
+}
+
+void MomentumObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
+                                  const ConstVectorRef& tau) noexcept {
+  drive(q, qd, tau);
+  integral_ = -p_;
+  b_prev_ = b_;  // tau_d(0) = 0
+}
+
+void MomentumObserver::update(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau,
+                              double dt) noexcept {
+  drive(q, qd, tau);
+  const double h = 0.5 * dt;
+  for (int i = 0; i < n_; ++i) {
+    const double L = cfg_.gain[i];
+    const double partial = integral_[i] - h * (b_prev_[i] + b_[i]);
+    const double r = L * (p_[i] + partial) / (1.0 + L * h);
+    integral_[i] = partial - h * r;
+    tau_d_[i] = r;
+    b_prev_[i] = b_[i] + r;
+  }
+}
+
+}  // namespace mbcd

@@ -1,0 +1,254 @@
+"""Parameter estimation (paper section 2.1, eqs. 5-8).
+
+- :func:`observation`: the stacked base regressor W_b and torque vector T (eq. 5);
+- :func:`ols` (eq. 6) and :func:`wls` (rows weighted by 1/sigma_j, sigma_j^2 the per-joint
+  noise variance from the OLS residuals), with parameter standard deviations and relative
+  standard deviations;
+- :func:`sdp`: physically consistent least squares with cvxpy + Clarabel, semi-physical
+  (eq. 7) or full (eq. 8, pseudo-inertia >= 0) consistency per link, J >= 0, fv >= 0,
+  fc >= 0 and optional mass bounds, on the base parameters plus free dependent parameters
+  mapped to standard ones (Sousa and Cortesao 2014). The least-squares term is reduced by
+  an economic QR of W_b first (``min ||R pi_b - Q^T T||``): on the raw tall form Clarabel
+  returns ``optimal_inaccurate``;
+- :func:`check_excitation`: rank-deficient data raise :class:`FitError` naming the base
+  parameters the data do not excite.
+
+Friction near zero velocity: the regressor uses the robot's
+``friction_sign_velocity`` v_s (sgn(qd) replaced by tanh(qd / v_s), the same function the
+dynamics use), so a robot at rest with quantised velocity gets no +-fc. Set it on the
+robot before identification (:data:`DEFAULT_SIGN_VELOCITY` is what :func:`mbcd.identification.identify`
+uses by default).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import FitError
+from ..model.parameters import INDEX, PARAMETERS_PER_JOINT, pseudo_inertia
+from .base_parameters import BaseParameters
+
+#: default smooth-sign velocity for the Coulomb term, rad/s (tanh(qd / v_s))
+DEFAULT_SIGN_VELOCITY = 0.01
+#: relative tolerance on the column-scaled pivoted QR of W_b for "not excited"
+EXCITATION_TOLERANCE = 1e-6
+
+
+@dataclass
+class Fit:
+    """Result of an estimation.
+
+    ``pi_b`` (r,) base parameters (units of their standard parameters, eq. 3), ``std`` (r,)
+    their standard deviations, ``relative_std`` (r,) = std / |pi_b| (a fraction: 0.01 is
+    1 %), ``residual_rms`` (n,) per-joint RMS of T - W_b pi_b (N*m), ``sigma2`` (n,)
+    per-joint residual variance (N*m)^2, ``pi_standard`` (14n,) a standard vector with
+    these base parameters (SDP: the consistent one found; OLS/WLS: dependent parameters
+    from the nominal vector when given), ``method``, ``status`` of the solver, ``info``."""
+
+    pi_b: np.ndarray
+    std: np.ndarray
+    relative_std: np.ndarray
+    residual_rms: np.ndarray
+    sigma2: np.ndarray
+    method: str
+    status: str = "optimal"
+    pi_standard: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+
+def observation(robot, base: BaseParameters, q, qd, qdd, tau):
+    """W_b (N*n, r) and T (N*n,) of eq. 5 from a run (rad, rad/s, rad/s^2, N*m)."""
+    W = robot.regressor(q, qd, qdd)
+    return base.regressor(W), np.asarray(tau, float).reshape(-1)
+
+
+def check_excitation(Wb, base: BaseParameters, tol: float = EXCITATION_TOLERANCE) -> None:
+    """Raise :class:`FitError` when W_b (eq. 5) does not have full column rank, naming the
+    base parameters that the data do not excite (column-scaled pivoted QR, relative
+    tolerance ``tol``)."""
+    Wb = np.asarray(Wb, float)
+    norms = np.linalg.norm(Wb, axis=0)
+    labels = base.labels
+    zero = np.flatnonzero(norms <= 1e-12 * max(norms.max(), 1e-300))
+    scaled = Wb / np.where(norms > 0, norms, 1.0)
+    _, R, P = scipy.linalg.qr(scaled, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    r = int(np.sum(d > tol * d[0])) if d.size else 0
+    bad = sorted(set(P[r:].tolist()) | set(zero.tolist()))
+    if bad or Wb.shape[0] < Wb.shape[1]:
+        names = [labels[k].split(" ")[0] for k in bad]
+        raise FitError(
+            f"the data do not excite {len(bad)} of the {Wb.shape[1]} base parameters "
+            f"(observation matrix rank {r} < {Wb.shape[1]}, {Wb.shape[0]} rows): "
+            f"{', '.join(names) if names else 'too few samples'}; expected a run in which "
+            "every joint moves (an exciting trajectory, eq. 4)")
+
+
+def _finish(Wb, T, pi_b, n_joints, method, cov=None, **kw) -> Fit:
+    res = (T - Wb @ pi_b).reshape(-1, n_joints)
+    sigma2 = res.var(axis=0, ddof=0)
+    rms = np.sqrt(np.mean(res ** 2, axis=0))
+    if cov is None:
+        dof = max(Wb.shape[0] - Wb.shape[1], 1)
+        s2 = float(np.sum(res ** 2) / dof)
+        cov = s2 * np.linalg.pinv(Wb.T @ Wb)
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(np.abs(pi_b) > 0, std / np.abs(pi_b), np.inf)
+    return Fit(pi_b=pi_b, std=std, relative_std=rel, residual_rms=rms, sigma2=sigma2,
+               method=method, **kw)
+
+
+def _lstsq_scaled(A, y):
+    """Least squares with column scaling (better conditioning)."""
+    s = np.linalg.norm(A, axis=0)
+    s[s == 0] = 1.0
+    x, *_ = np.linalg.lstsq(A / s, y, rcond=None)
+    return x / s
+
+
+def ols(Wb, T, n_joints: int, base: BaseParameters | None = None, nominal=None) -> Fit:
+    """Ordinary least squares, eq. 6, with std from sigma^2 (W_b^T W_b)^-1,
+    sigma^2 = ||T - W_b pi_b||^2 / (rows - r)."""
+    if base is not None:
+        check_excitation(Wb, base)
+    pi_b = _lstsq_scaled(Wb, T)
+    fit = _finish(Wb, T, pi_b, n_joints, "ols")
+    if base is not None and nominal is not None:
+        fit.pi_standard = base.to_standard(pi_b, nominal)
+    return fit
+
+
+def joint_weights(sigma2) -> np.ndarray:
+    """Row weights 1/sigma_j for each joint's noise variance sigma_j^2 ((N*m)^2)."""
+    s = np.sqrt(np.asarray(sigma2, float))
+    if np.any(s <= 0):
+        raise FitError("a joint has zero residual variance; cannot weight by 1/sigma")
+    return 1.0 / s
+
+
+def wls(Wb, T, n_joints: int, base: BaseParameters | None = None, nominal=None,
+        sigma2=None) -> Fit:
+    """Weighted least squares: rows of joint j weighted by 1/sigma_j, sigma_j^2 the per-joint
+    noise variance (given, or from the OLS residuals); covariance (W_b^T S^-1 W_b)^-1."""
+    if base is not None:
+        check_excitation(Wb, base)
+    if sigma2 is None:
+        sigma2 = ols(Wb, T, n_joints).sigma2
+    w = np.tile(joint_weights(sigma2), Wb.shape[0] // n_joints)
+    Aw = Wb * w[:, None]
+    pi_b = _lstsq_scaled(Aw, T * w)
+    cov = np.linalg.pinv(Aw.T @ Aw)
+    fit = _finish(Wb, T, pi_b, n_joints, "wls", cov=cov, info={"sigma2_weights": np.asarray(sigma2)})
+    if base is not None and nominal is not None:
+        fit.pi_standard = base.to_standard(pi_b, nominal)
+    return fit
+
+
+# ---------------------------------------------------------------------------- SDP
+def _pseudo_inertia_basis() -> np.ndarray:
+    """(10, 4, 4): pseudo_inertia(e_k), so that P(block) = sum_k block_k basis_k (it is linear)."""
+    return np.stack([pseudo_inertia(np.eye(10)[k]) for k in range(10)])
+
+
+def _semi_basis() -> np.ndarray:
+    """(10, 6, 6): the spatial inertia [[I, S(h)], [S(h)^T, m 1]] of eq. 7 as a linear map."""
+    out = np.zeros((10, 6, 6))
+    sym = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+    for k, (i, j) in enumerate(sym):
+        out[k, i, j] = out[k, j, i] = 1.0
+    for k, v in enumerate(np.eye(3)):
+        S = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+        out[6 + k, :3, 3:] = S
+        out[6 + k, 3:, :3] = S.T
+    out[9, 3:, 3:] = np.eye(3)
+    return out
+
+
+def link_matrix(block, consistency: str = "full") -> np.ndarray:
+    """The LMI matrix of one link's first 10 parameters: eq. 8 (``'full'``, pseudo-inertia
+    4x4) or eq. 7 (``'semi'``, 6x6 spatial inertia)."""
+    basis = _pseudo_inertia_basis() if consistency == "full" else _semi_basis()
+    return np.tensordot(np.asarray(block, float)[:10], basis, axes=1)
+
+
+def lmi_min_eigenvalues(pi_standard, consistency: str = "full") -> np.ndarray:
+    """(n,) minimum eigenvalue of each link's LMI matrix (eq. 7 or 8)."""
+    b = np.asarray(pi_standard, float).reshape(-1, PARAMETERS_PER_JOINT)
+    return np.array([np.linalg.eigvalsh(link_matrix(row, consistency)).min() for row in b])
+
+
+def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str = "full",
+        mass_upper_factor: float | None = None, weights=None, lmi_margin: float = 1e-7,
+        dependent_weight: float = 1e-6, solver: str = "CLARABEL") -> Fit:
+    """Physically consistent least squares (eqs. 7-8) as an SDP (cvxpy + Clarabel).
+
+    Variables: base parameters pi_b and dependent parameters pi_d; the standard vector is
+    ``pi = to_standard(pi_b, pi_d)``. Minimises ``||R pi_b - Q^T T||^2`` (economic QR of the
+    optionally row-weighted W_b; ``weights`` (n,) per joint, e.g. :func:`joint_weights`) plus
+    ``dependent_weight * mean(diag(R^T R)) * ||pi_d - pi_d,nominal||^2`` (which picks, among
+    equivalent standard vectors, the one closest to ``nominal``; it does not change the
+    torques). Constraints per link: eq. 8 pseudo-inertia (``consistency='full'``) or eq. 7
+    (``'semi'``) >= ``lmi_margin`` * identity; J >= 0, fv >= 0, fc >= 0; with
+    ``mass_upper_factor`` f, 0 <= m_j <= f * m_j,nominal (kg). Raises :class:`FitError` with
+    the solver status when it does not return ``optimal``."""
+    import cvxpy as cp
+
+    if consistency not in ("full", "semi"):
+        raise ValueError(f"consistency is {consistency!r}; expected 'full' (eq. 8) or 'semi' (eq. 7)")
+    check_excitation(Wb, base)
+    nom = nominal.vector if hasattr(nominal, "vector") else np.asarray(nominal, float)
+    Wb = np.asarray(Wb, float)
+    T = np.asarray(T, float)
+    if weights is not None:
+        w = np.tile(np.asarray(weights, float), Wb.shape[0] // n_joints)
+        Wb_w, T_w = Wb * w[:, None], T * w
+    else:
+        Wb_w, T_w = Wb, T
+    # scale columns so that the reduced problem is well conditioned
+    s = np.linalg.norm(Wb_w, axis=0)
+    s[s == 0] = 1.0
+    Q, R = np.linalg.qr(Wb_w / s)
+    y = Q.T @ T_w
+    r, d = base.n_base, base.dependent_indices.size
+    z = cp.Variable(r)      # scaled base parameters: pi_b = z / s
+    pd = cp.Variable(d)
+    pi_b = cp.multiply(1.0 / s, z)
+    nstd = base.n_standard
+    Sb = np.zeros((nstd, r))
+    Sb[base.base_indices, np.arange(r)] = 1.0
+    Sd = np.zeros((nstd, d))
+    Sd[base.dependent_indices, np.arange(d)] = 1.0
+    M = Sd - Sb @ base.beta
+    pi = Sb @ pi_b + M @ pd
+    pd_nom = nom[base.dependent_indices]
+    scale_reg = dependent_weight * float(np.mean(np.diag(R.T @ R)))
+    obj = cp.sum_squares(R @ z - y) + scale_reg * cp.sum_squares(pd - pd_nom)
+    basis = _pseudo_inertia_basis() if consistency == "full" else _semi_basis()
+    cons = []
+    for j in range(n_joints):
+        o = PARAMETERS_PER_JOINT * j
+        Lmat = sum(pi[o + k] * basis[k] for k in range(10))
+        dim = basis.shape[1]
+        cons.append(0.5 * (Lmat + Lmat.T) >> lmi_margin * np.eye(dim))
+        cons += [pi[o + INDEX["J"]] >= 0, pi[o + INDEX["fv"]] >= 0, pi[o + INDEX["fc"]] >= 0]
+        if mass_upper_factor is not None:
+            cons += [pi[o + INDEX["m"]] >= 0,
+                     pi[o + INDEX["m"]] <= mass_upper_factor * nom[o + INDEX["m"]]]
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    try:
+        prob.solve(solver=solver)
+    except cp.error.SolverError as exc:
+        raise FitError(f"SDP solver {solver} failed: {exc}") from exc
+    if prob.status != "optimal" or z.value is None:
+        raise FitError(f"SDP solver {solver} returned status '{prob.status}'; expected 'optimal' "
+                       "(try consistency='semi', no mass bounds, or check the data)")
+    pb = np.asarray(z.value) / s
+    pstd = base.to_standard(pb, np.asarray(pd.value))
+    fit = _finish(Wb, T, pb, n_joints, "sdp", status=prob.status, pi_standard=pstd,
+                  info={"consistency": consistency, "solver": solver,
+                        "lmi_min_eigenvalues": lmi_min_eigenvalues(pstd, consistency),
+                        "mass_upper_factor": mass_upper_factor})
+    return fit
