@@ -181,3 +181,28 @@ def test_bad_inputs_are_refused():
     bad.first_moment[2] = [0.1, 0, 0]
     with pytest.raises(Exception, match="zero mass"):
         r.set_parameters(bad)
+
+
+def test_pinocchio_inertia_conversion_round_trip():
+    import pinocchio as pin
+
+    from mbcd.model import from_pinocchio_inertia, to_pinocchio_inertia
+
+    r = ur10e()
+    blocks = r.parameters.blocks
+    for j in range(6):
+        I = to_pinocchio_inertia(blocks[j])
+        np.testing.assert_allclose(from_pinocchio_inertia(I), blocks[j, :10], atol=1e-12)
+        assert I.mass == pytest.approx(blocks[j, 9])
+    rnd = pin.Inertia.Random()
+    np.testing.assert_allclose(to_pinocchio_inertia(from_pinocchio_inertia(rnd)).matrix(), rnd.matrix(), atol=1e-12)
+
+
+def test_acceleration_limit_attribute_is_read():
+    urdf = """<robot name="p"><link name="a"/><link name="b"><inertial><mass value="1"/>
+      <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+      <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+      <limit lower="-1" upper="1" velocity="2" effort="3" acceleration="4.5"/></joint></robot>"""
+    r = Robot.from_urdf_string(urdf)
+    assert r.acceleration_limit[0] == 4.5
+    assert np.isinf(ur10e().acceleration_limit).all()

@@ -6,6 +6,8 @@ from .parameters import (
     parameter_labels,
     pseudo_inertia,
     rigid_body_block,
+    from_pinocchio_inertia,
+    to_pinocchio_inertia,
 )
 from .robot import Robot
 
@@ -17,4 +19,6 @@ __all__ = [
     "parameter_labels",
     "pseudo_inertia",
     "rigid_body_block",
+    "to_pinocchio_inertia",
+    "from_pinocchio_inertia",
 ]

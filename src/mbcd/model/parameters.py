@@ -115,3 +115,18 @@ def pseudo_inertia(block) -> np.ndarray:
     P[3, :3] = h
     P[3, 3] = m
     return P
+
+
+def to_pinocchio_inertia(block):
+    """pinocchio.Inertia of one link from its first 10 parameters (eq. 3 order)."""
+    import pinocchio as pin
+
+    b = np.asarray(block, dtype=float)
+    Ixx, Ixy, Ixz, Iyy, Iyz, Izz, hx, hy, hz, m = b[:10]
+    return pin.Inertia.FromDynamicParameters(np.array([m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]))
+
+
+def from_pinocchio_inertia(inertia) -> np.ndarray:
+    """The 10 inertial parameters of eq. 3 (about the frame origin) from a pinocchio.Inertia."""
+    d = np.asarray(inertia.toDynamicParameters(), dtype=float)  # [m, h, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]
+    return np.array([d[4], d[5], d[7], d[6], d[8], d[9], d[1], d[2], d[3], d[0]])

@@ -80,7 +80,18 @@ class Robot:
             core = _core.Model.from_urdf_string(xml, source)
         except ValueError as exc:
             raise ModelError(str(exc)) from exc
-        return cls(core, name=name or root.get("name") or Path(source).stem, source=source)
+        # URDF has no standard acceleration limit; honour a <limit acceleration="..."> attribute
+        # (rad/s^2) where a description provides one, else +inf.
+        acc = []
+        for jn in core.joint_names:
+            lim = joints[jn].find("limit") if jn in joints else None
+            a = lim.get("acceleration") if lim is not None else None
+            try:
+                acc.append(float(a) if a is not None else np.inf)
+            except ValueError as exc:
+                raise ModelError(f"{source}: joint '{jn}': acceleration limit '{a}' is not a number") from exc
+        return cls(core, name=name or root.get("name") or Path(source).stem, source=source,
+                   acceleration_limit=acc)
 
     @classmethod
     def from_mjcf(cls, path, *, name: str | None = None) -> "Robot":
