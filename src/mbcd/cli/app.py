@@ -36,7 +36,10 @@ for _name in _GROUPS:
 def run() -> None:
     """Entry point: turns mbcd's own errors into one clear line on stderr and exit code 2."""
     try:
-        app(standalone_mode=False)
+        rc = app(standalone_mode=False)
+        # Without standalone mode click returns the code of a typer.Exit instead of exiting.
+        if isinstance(rc, int) and rc != 0:
+            sys.exit(rc)
     except MbcdError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)

@@ -1,0 +1,211 @@
+"""The virtual robot (mbcd.sim) against independent references.
+
+References: the project's Pinocchio inverse dynamics with the true parameters (eq. 1),
+the paper's Tables 1-2 through the same regressor, MuJoCo's own constraint forces and
+MuJoCo's mass matrix. Tolerances:
+- inverse dynamics vs simulated motor torque: 1e-6 N*m. MuJoCo's forward dynamics and
+  Pinocchio's RNEA are both exact for the same bodies, and qacc is logged at the very
+  state the torque was applied in, so only float rounding remains (measured ~1e-13 N*m);
+  the integrator's error enters the trajectory, not this identity.
+- truth vs the paper's published parameters: 2e-3 N*m (the consistent-truth SDP keeps a
+  pseudo-inertia margin of 1e-6; measured max ~4e-4 N*m over random states).
+- tracking (noise on, ptp at half the velocity limits): 10 mrad (measured ~4 mrad).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mbcd.errors import InputError
+from mbcd.model.parameters import pseudo_inertia
+from mbcd.robots import panda, ur10e
+from mbcd.sim import (HardCollision, Push, SensorConfig, VirtualRobot, default_truth,
+                      fourier_poly_trajectory, parse_collision, ur10e_paper_parameters)
+from mbcd.sim.trajectories import polynomial_for_rest
+
+
+@pytest.fixture(scope="module")
+def vr_exact():
+    return VirtualRobot(ur10e(), sensors=SensorConfig.off())
+
+
+@pytest.fixture(scope="module")
+def vr_noisy():
+    return VirtualRobot(ur10e())
+
+
+def _id_true(vr, res):
+    return vr.truth.robot.inverse_dynamics(res.q, res.qd, res.qdd)
+
+
+def test_truth_is_consistent_and_matches_paper(vr_exact):
+    truth = vr_exact.truth
+    b = truth.robot.parameters.blocks
+    for j in range(6):
+        assert np.linalg.eigvalsh(pseudo_inertia(b[j, :10])).min() > 0
+        assert b[j, 9] > 0 and b[j, 10] >= 0
+    # same torques as the paper's (inconsistent) published vector, for random motions
+    paper = ur10e().with_parameters(ur10e_paper_parameters())
+    rng = np.random.default_rng(11)
+    q, qd, qdd = rng.uniform(-3, 3, (300, 6)), rng.uniform(-2, 2, (300, 6)), rng.uniform(-5, 5, (300, 6))
+    tr = truth.robot.copy()
+    tr.friction_sign_velocity = 0.0
+    err = np.abs(tr.inverse_dynamics(q, qd, qdd) - paper.inverse_dynamics(q, qd, qdd)).max()
+    assert err < 2e-3
+    assert np.allclose(truth.drive_gains, [10.0, 10.6956, 8.4566, 9.0029, 9.48, 10.1232])
+    assert vr_exact.model_error < 1e-9  # MuJoCo M(q), bias == Pinocchio's
+
+
+def test_inverse_dynamics_reproduces_motor_torque(vr_exact):
+    traj = vr_exact.preset("excite", 3.0, np.random.default_rng(3))
+    res = vr_exact.run(traj, 3.0, rate=1000.0)
+    tau = _id_true(vr_exact, res)
+    assert np.abs(res.log.tau).max() > 10  # a real motion, not a trivial one
+    assert np.abs(tau - res.log.tau).max() < 1e-6
+    assert not res.log.collision.any() and np.all(res.log.tau_ext == 0)
+    # noise off: current is exactly tau / K
+    np.testing.assert_allclose(res.log.current * vr_exact.truth.drive_gains, res.log.tau, atol=1e-12)
+
+
+def test_push_logs_true_external_torque(vr_exact):
+    push = Push(t=0.5, link="forearm_link", force=80.0, direction=(1.0, 0.0, 0.0),
+                rise=0.1, hold=0.3, release=0.1)
+    traj = vr_exact.preset("hold", 1.5, np.random.default_rng(0))
+    res = vr_exact.run(traj, 1.5, rate=1000.0, collisions=[push])
+    L = res.log
+    ext_from_id = _id_true(vr_exact, res) - L.tau  # eq. 1: M qdd + C qd + F + g = tau + tau_ext
+    np.testing.assert_allclose(L.tau_ext, ext_from_id, atol=1e-8)
+    # profile: peak 80 N during hold, nothing before / after
+    mag = np.linalg.norm(res.force, axis=1)
+    assert abs(mag[(L.t > 0.65) & (L.t < 0.85)].max() - 80.0) < 1e-9
+    assert np.all(mag[L.t < 0.5] == 0) and np.all(mag[L.t >= 1.0] == 0)
+    assert np.array_equal(L.collision, mag > 0)
+    assert np.abs(L.tau_ext[:, 3:]).max() == 0  # a force on link 3 moves joints 1..3 only
+    assert np.abs(L.tau_ext[:, :3]).max() > 5
+
+
+def test_hard_collision_contact_and_residual_spike(vr_exact):
+    traj = vr_exact.preset("ptp", 3.0, np.random.default_rng(1))
+    res = vr_exact.run(traj, 3.0, rate=1000.0, collisions=[HardCollision(t=1.5, link=3)])
+    L = res.log
+    hit = np.flatnonzero(L.collision)
+    assert hit.size and 1.49 <= L.t[hit[0]] <= 1.6
+    assert np.linalg.norm(res.force, axis=1).max() > 100  # MuJoCo contact force, N
+    np.testing.assert_allclose(L.tau_ext, res.qfrc_constraint, atol=1e-8)
+    np.testing.assert_allclose(L.tau_ext, _id_true(vr_exact, res) - L.tau, atol=1e-7)
+    resid = L.current - _id_true(vr_exact, res) / vr_exact.truth.drive_gains  # A
+    assert np.abs(resid[L.t < L.t[hit[0]]]).max() < 1e-9
+    assert np.abs(resid[hit[0]:hit[0] + 100]).max() > 1.0
+
+
+def test_same_seed_same_log_different_seed_differs(vr_noisy):
+    traj = vr_noisy.preset("ptp", 1.0, np.random.default_rng(5))
+    a = vr_noisy.run(traj, 1.0, rate=500.0, seed=7).log
+    b = vr_noisy.run(traj, 1.0, rate=500.0, seed=7).log
+    c = vr_noisy.run(traj, 1.0, rate=500.0, seed=8).log
+    for f in ("t", "q", "qd", "tau", "current", "i_target", "tau_ext", "collision"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert not np.array_equal(a.current, c.current)
+    assert not np.array_equal(a.qd, c.qd)
+
+
+def _tracks(vr, duration):
+    traj = vr.preset("ptp", duration, np.random.default_rng(2))
+    res = vr.run(traj, duration, rate=100.0, seed=2)
+    assert np.abs(res.q - res.q_ref).max() < 0.01
+    lo, hi = vr.nominal.position_lower, vr.nominal.position_upper
+    assert np.all(res.log.q >= lo) and np.all(res.log.q <= hi)
+    assert res.log.meta["sim"]["joint_limit_violation"] == 0.0
+    assert np.ptp(res.q_ref, axis=0).max() > 0.5  # it really moved
+
+
+def test_tracking_short(vr_noisy):
+    _tracks(vr_noisy, 10.0)
+
+
+@pytest.mark.slow
+def test_tracking_60s(vr_noisy):
+    _tracks(vr_noisy, 60.0)
+
+
+def test_bad_requests(vr_exact):
+    rng = np.random.default_rng(0)
+    traj = vr_exact.preset("hold", 1.0, rng)
+    with pytest.raises(InputError, match="link 'elbow_link' does not exist"):
+        vr_exact.run(traj, 1.0, collisions=[Push(t=0.2, link="elbow_link")])
+    with pytest.raises(InputError, match="outside the run"):
+        vr_exact.run(traj, 1.0, collisions=[Push(t=2.0, link=2)])
+    with pytest.raises(InputError, match="cannot hit"):
+        vr_exact.run(traj, 1.0, collisions=[HardCollision(t=0.5, link=2)])
+    with pytest.raises(InputError, match="below"):  # arm folded into the floor
+        vr_exact.preset("ptp", 1.0, rng, q_start=[0, 0.5, 0, 0, 0, 0])
+    with pytest.raises(InputError, match="outside its limits"):
+        vr_exact.preset("hold", 1.0, rng, q_start=[0, -1.57, 7.0, 0, 0, 0])
+    with pytest.raises(InputError, match="unknown trajectory preset"):
+        vr_exact.preset("wave", 1.0, rng)
+    with pytest.raises(InputError, match="divided by a whole number"):
+        vr_exact.run(traj, 1.0, rate=300.0)
+    with pytest.raises(InputError, match="unknown key"):
+        parse_collision("push:t=1,link=2,colour=red")
+
+
+def test_parse_collision():
+    p = parse_collision("push:t=1.5,link=forearm_link,force=90,dir=-z,rise=0.2")
+    assert isinstance(p, Push) and p.t == 1.5 and p.force == 90 and p.direction == (0, 0, -1.0)
+    h = parse_collision("hard:t=2,link=3,timeconst=0.01")
+    assert isinstance(h, HardCollision) and h.link == 3 and h.solref == (0.01, 1.0)
+
+
+def test_fourier_poly_eq4():
+    rng = np.random.default_rng(4)
+    wf = 2 * np.pi / 5
+    a, b = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
+    q0 = np.array([0.3, -1.0])
+    c = polynomial_for_rest(a, b, wf, q0)
+    cf = {"wf": wf, "a": a, "b": b, "c": c}
+    t = np.linspace(0.0, 4.999, 5000)
+    q, qd, qdd = fourier_poly_trajectory(cf, t)
+    # eq. 4 by hand at one instant (harmonics k = 1..3)
+    tt, k = t[1234], np.arange(1, 4)
+    ref = (a / (wf * k) * np.sin(wf * k * tt) - b / (wf * k) * np.cos(wf * k * tt)).sum(1) \
+        + (c * tt ** np.arange(6)).sum(1)
+    np.testing.assert_allclose(q[1234], ref, atol=1e-12)
+    np.testing.assert_allclose(q[0], q0, atol=1e-12)
+    np.testing.assert_allclose(qd[0], 0, atol=1e-12)
+    h = t[1] - t[0]
+    assert np.abs(np.gradient(q, h, axis=0) - qd)[2:-2].max() < 1e-4
+    assert np.abs(np.gradient(qd, h, axis=0) - qdd)[2:-2].max() < 1e-4
+
+
+def test_panda_seven_dof():
+    vr = VirtualRobot(panda(), sensors=SensorConfig.off())
+    assert vr.model_error < 1e-9
+    traj = vr.preset("ptp", 2.0, np.random.default_rng(0))
+    res = vr.run(traj, 2.0, rate=500.0, collisions=[Push(t=0.5, link="panda_link4", force=40)])
+    assert res.log.n_joints == 7
+    np.testing.assert_allclose(_id_true(vr, res) - res.log.tau, res.log.tau_ext, atol=1e-8)
+    assert np.abs(res.log.tau_ext).max() > 1
+
+
+def test_cli_writes_project_csv(tmp_path):
+    typer = pytest.importorskip("typer")
+    from typer.testing import CliRunner
+
+    from mbcd.cli.sim import register
+    from mbcd.io import read_log
+
+    app = typer.Typer()
+    register(app)
+    app.command("noop")(lambda: None)
+    out = tmp_path / "run.csv"
+    r = CliRunner().invoke(app, ["simulate", "--preset", "hold", "--duration", "1", "--rate", "100",
+                                 "--collision", "push:t=0.3,link=2,force=50", "--noise", "off",
+                                 "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    log = read_log(out)
+    assert log.n_samples == 100 and log.n_joints == 6
+    assert log.column_names()[-1] == "collision" and log.collision.any()
+    r = CliRunner().invoke(app, ["simulate", "--preset", "hold", "--duration", "1",
+                                 "--collision", "push:t=0.3,link=wrist_9", "--out", str(out),
+                                 "--overwrite"])
+    assert r.exit_code == 2 and "does not exist" in r.output
