@@ -1,0 +1,83 @@
+"""Dynamic identification (paper section 2.1 and 3.2): base parameters, exciting
+trajectories, processing, OLS/WLS/SDP estimation, drive gains and validation.
+
+Imports :mod:`mbcd.model` (and :mod:`mbcd.io` for Logs); never ``sim`` or ``cli``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from .base_parameters import BaseParameters, compute_base_parameters
+from .estimation import DEFAULT_SIGN_VELOCITY, Fit, check_excitation, lmi_min_eigenvalues, observation, ols, sdp, wls
+from .model import IdentifiedModel
+from .processing import check_time_steps, lowpass, process, process_log
+from .validation import ValidationResult, validate
+
+METHODS = ("ols", "wls", "sdp")
+
+
+def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", drive_gains=None,
+             friction_sign_velocity: float = DEFAULT_SIGN_VELOCITY, mass_upper_factor: float | None = None,
+             base: BaseParameters | None = None, nominal=None, processing: dict | None = None,
+             meta: dict | None = None) -> tuple[IdentifiedModel, Fit]:
+    """Identify ``robot``'s parameters from one or more Logs (paper section 2.1).
+
+    Each log is processed (:func:`process`: zero-phase filter, central-difference qdd) and
+    its torque is ``log.tau`` (N*m), or ``drive_gains * log.current`` when ``drive_gains``
+    (N*m/A) is given. ``method``: 'ols' (eq. 6), 'wls' or 'sdp' (eqs. 7-8 with
+    ``consistency`` 'full' or 'semi'). The Coulomb term uses tanh(qd / v_s) with
+    ``friction_sign_velocity`` v_s (rad/s; 0 = exact sign). Dependent parameters and mass
+    bounds refer to ``nominal`` (default: the robot's description)."""
+    if method not in METHODS:
+        raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")
+    logs = [logs] if not isinstance(logs, (list, tuple)) else list(logs)
+    r = robot.copy()
+    r.friction_sign_velocity = friction_sign_velocity
+    nominal = r.parameters if nominal is None else nominal
+    base = compute_base_parameters(r) if base is None else base
+    K = None if drive_gains is None else np.asarray(drive_gains, float)
+    Ws, Ts, sources = [], [], []
+    for log in logs:
+        src = log.meta.get("source")
+        if K is not None:
+            if log.current is None:
+                raise InputError("drive gains given but the log has no current columns (i1..in)",
+                                 file=src, column="i1")
+            tau = log.current * K
+        elif log.tau is not None:
+            tau = log.tau
+        else:
+            raise InputError("the log has no torque (tau1..taun); give drive gains to use "
+                             "tau = K*i", file=src, column="tau1")
+        pr = process(log.t, log.q, log.qd, tau, file=src, **(processing or {}))
+        Wb, T = observation(r, base, pr.q, pr.qd, pr.qdd, pr.tau)
+        Ws.append(Wb)
+        Ts.append(T)
+        sources.append({"source": src, "rows": log.meta.get("rows"), "samples": int(pr.t.size),
+                        "processing": pr.settings})
+    Wb, T = np.vstack(Ws), np.concatenate(Ts)
+    n = r.n_joints
+    if method == "ols":
+        fit = ols(Wb, T, n, base, nominal)
+    elif method == "wls":
+        fit = wls(Wb, T, n, base, nominal)
+    else:
+        fit = sdp(Wb, T, n, base, nominal, consistency=consistency, mass_upper_factor=mass_upper_factor)
+    m = {"data": sources, "residual_rms": fit.residual_rms.tolist()}
+    if method == "sdp":
+        m["consistency"] = consistency
+        m["mass_upper_factor"] = mass_upper_factor
+    m.update(meta or {})
+    model = IdentifiedModel(robot_name=robot.name, robot_source=robot.source, standard=fit.pi_standard,
+                            base=fit.pi_b, base_set=base, drive_gains=K,
+                            friction_sign_velocity=friction_sign_velocity, std=fit.std,
+                            relative_std=fit.relative_std, method=method, meta=m)
+    return model, fit
+
+
+__all__ = [
+    "BaseParameters", "Fit", "IdentifiedModel", "ValidationResult", "check_excitation",
+    "check_time_steps", "compute_base_parameters", "identify", "lmi_min_eigenvalues", "lowpass",
+    "observation", "ols", "process", "process_log", "sdp", "validate", "wls",
+]

@@ -13,7 +13,8 @@ the largest scale of a given (a, b) that keeps every limit is found exactly.
 
 Optimisation: minimise cond(W_b) (the paper's criterion) or -log det(W_b^T W_b)
 (D-optimality) of the base regressor (eq. 5) stacked over an optimisation grid
-(``criterion_dt``, 0.1 s by default). The limits are enforced by scaling: the candidate
+(``optimization_dt``, 0.25 s, during the search; the reported value uses ``criterion_dt``,
+0.1 s). The limits are enforced by scaling: the candidate
 (a, b) is multiplied by the largest factor <= 1 that satisfies every position, velocity
 and acceleration limit on the constraint grid (``constraint_dt``); the result is checked
 on a 1 kHz grid and scaled again if needed, so it meets every limit at 1 kHz. The search
@@ -305,7 +306,7 @@ class _Budget(Exception):
 
 def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period: float, *,
                         criterion: str = "cond", time_limit: float = 60.0, seed: int = 0,
-                        criterion_dt: float = 0.1, constraint_dt: float = 0.01,
+                        criterion_dt: float = 0.1, optimization_dt: float = 0.25, constraint_dt: float = 0.01,
                         base: BaseParameters | None = None, max_starts: int = 50,
                         initial: FourierTrajectory | None = None, progress=None) -> ExcitationResult:
     """Optimise the eq. 4 coefficients for cond(W_b) (``criterion='cond'``) or
@@ -325,7 +326,7 @@ def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period:
     N, T = int(harmonics), float(period)
     tc = np.arange(0.0, T + 1e-12, constraint_dt)
     Cq, Cd, Cdd = trajectory_basis(tc, N, T)
-    to = np.arange(0.0, T - 1e-9, criterion_dt)
+    to = np.arange(0.0, T - 1e-9, optimization_dt)
     Oq, Od, Odd = trajectory_basis(to, N, T)
     up = limits.q_max - limits.q_start
     lo = limits.q_start - limits.q_min
@@ -344,10 +345,11 @@ def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period:
     def value(X):
         q = limits.q_start + Oq @ X
         Wb = base.regressor(robot.regressor(q, Od @ X, Odd @ X))
-        s = np.linalg.svd(Wb, compute_uv=False)
+        lam = np.linalg.eigvalsh(Wb.T @ Wb)  # squared singular values (58 x 58: fast)
+        lam = np.maximum(lam, 1e-300)
         if criterion == "cond":
-            return float(np.log(s[0] / max(s[-1], 1e-300)))
-        return float(-2 * np.sum(np.log(np.maximum(s, 1e-300))))
+            return float(0.5 * np.log(lam[-1] / lam[0]))
+        return float(-np.sum(np.log(lam)))
 
     def feasible(x):
         X = x.reshape(n, 2 * N).T

@@ -182,7 +182,7 @@ def period_average(t, x, period: float, t0: float | None = None, rate: float | N
     x = np.asarray(x, float)
     t0 = t[0] if t0 is None else float(t0)
     rate = 1.0 / float(np.median(np.diff(t))) if rate is None else float(rate)
-    n_per = int(np.floor((t[-1] - t0) / period + 1e-9))
+    n_per = int(np.floor((t[-1] - t0 + 1.0 / rate) / period + 1e-9))  # last sample ends a period
     if n_per < 1:
         raise InputError(f"the run spans {t[-1] - t0:.3f} s, less than one period of {period} s")
     grid = np.arange(0.0, period, 1.0 / rate)

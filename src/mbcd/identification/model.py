@@ -1,0 +1,130 @@
+"""IdentifiedModel: the result of identification (paper section 2.1), saved as JSON.
+
+It holds the base parameters (eq. 5) and a standard vector (eq. 3, consistent when the
+SDP was used) with its friction, the drive gains K (N*m/A, eqs. 9-10), the smooth-sign
+velocity of the Coulomb term, the robot it belongs to and metadata. Floats are written
+with ``repr`` precision (Python's json), so ``from_json(to_json())`` is exact.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.parameters import StandardParameters
+from .base_parameters import BaseParameters, write_text_atomic
+
+KIND = "mbcd.identified_model"
+VERSION = 1
+
+
+@dataclass
+class IdentifiedModel:
+    """Identified dynamics of one robot.
+
+    - ``robot_name``, ``robot_source``: the description (bundled name or URDF/MJCF path);
+    - ``standard`` (14n,): eq. 3 vector used by :meth:`robot` (observers use that Robot);
+    - ``base`` (r,): base parameters; ``base_set``: the :class:`BaseParameters` they refer to;
+    - ``drive_gains`` (n,) N*m/A or None; ``friction_sign_velocity`` v_s rad/s;
+    - ``std``, ``relative_std`` (r,) of the base parameters (or None);
+    - ``method`` ('ols', 'wls', 'sdp'), ``meta`` (free-form JSON: data, settings...)."""
+
+    robot_name: str
+    robot_source: str | None
+    standard: np.ndarray
+    base: np.ndarray
+    base_set: BaseParameters
+    drive_gains: np.ndarray | None = None
+    friction_sign_velocity: float = 0.0
+    std: np.ndarray | None = None
+    relative_std: np.ndarray | None = None
+    method: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.standard = np.asarray(self.standard, float).reshape(-1)
+        self.base = np.asarray(self.base, float).reshape(-1)
+        for k in ("drive_gains", "std", "relative_std"):
+            v = getattr(self, k)
+            if v is not None:
+                setattr(self, k, np.asarray(v, float).reshape(-1))
+        self.friction_sign_velocity = float(self.friction_sign_velocity)
+
+    @property
+    def parameters(self) -> StandardParameters:
+        return StandardParameters(self.standard.copy())
+
+    @property
+    def n_joints(self) -> int:
+        return self.parameters.n_joints
+
+    @property
+    def friction(self) -> dict:
+        """{'fv', 'fc', 'fo'}: (n,) viscous (N*m*s/rad), Coulomb and offset (N*m) friction."""
+        p = self.parameters
+        return {"fv": p.viscous.copy(), "fc": p.coulomb.copy(), "fo": p.offset.copy()}
+
+    def robot(self, robot=None):
+        """A :class:`mbcd.model.Robot` with the identified standard parameters and smooth-sign
+        velocity. ``robot``: the description to use (default: load ``robot_source`` or the
+        bundled ``robot_name``)."""
+        if robot is None:
+            from ..robots import BUNDLED, load_robot
+
+            spec = self.robot_name if self.robot_name in BUNDLED else (self.robot_source or self.robot_name)
+            robot = load_robot(spec)
+        r = robot.with_parameters(self.standard)
+        r.friction_sign_velocity = self.friction_sign_velocity
+        return r
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict:
+        def arr(v):
+            return None if v is None else [float(x) for x in v]
+
+        def fin(v):  # inf relative std (a zero parameter) is not JSON
+            return None if v is None else [float(x) if np.isfinite(x) else None for x in v]
+
+        return {"kind": KIND, "version": VERSION, "robot_name": self.robot_name,
+                "robot_source": self.robot_source, "method": self.method,
+                "friction_sign_velocity": self.friction_sign_velocity,
+                "drive_gains": arr(self.drive_gains), "standard": arr(self.standard),
+                "base": arr(self.base), "std": arr(self.std), "relative_std": fin(self.relative_std),
+                "base_set": self.base_set.to_dict(), "meta": self.meta}
+
+    @classmethod
+    def from_dict(cls, d: dict, file=None) -> "IdentifiedModel":
+        if d.get("kind") != KIND:
+            raise InputError(f"'kind' is {d.get('kind')!r}; expected '{KIND}' (an identified model)", file=file)
+        rs = d.get("relative_std")
+        return cls(robot_name=d["robot_name"], robot_source=d.get("robot_source"),
+                   standard=d["standard"], base=d["base"], base_set=BaseParameters.from_dict(d["base_set"]),
+                   drive_gains=d.get("drive_gains"), friction_sign_velocity=d.get("friction_sign_velocity", 0.0),
+                   std=d.get("std"),
+                   relative_std=None if rs is None else [np.inf if x is None else x for x in rs],
+                   method=d.get("method", ""), meta=d.get("meta", {}))
+
+    def to_json(self, path=None, overwrite: bool = False) -> str:
+        text = json.dumps(self.to_dict(), indent=1)
+        if path is not None:
+            write_text_atomic(path, text, overwrite)
+        return text
+
+    @classmethod
+    def from_json(cls, text_or_path) -> "IdentifiedModel":
+        s = str(text_or_path)
+        file = None
+        if not s.lstrip().startswith("{"):
+            file = Path(s)
+            try:
+                s = file.read_text()
+            except FileNotFoundError as exc:
+                raise InputError("model file not found", file=file) from exc
+        try:
+            d = json.loads(s)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"not valid JSON ({exc}); expected an identified model", file=file) from exc
+        return cls.from_dict(d, file=file)

@@ -1,0 +1,78 @@
+"""Figures mirroring the paper's: excitation trajectory (Fig. 1-like), measured vs
+predicted torque (validation), observer estimates for several tunings. Arrays in, a
+matplotlib Figure out; no algorithm is imported here."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _grid(n: int, title: str, sharex=True):
+    plt = _plt()
+    cols = 2 if n > 3 else 1
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 1.9 * rows + 0.6), sharex=sharex, squeeze=False)
+    fig.suptitle(title)
+    flat = axes.ravel()
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
+
+
+def trajectory_figure(t, q, qd, qdd=None, title="Exciting trajectory (eq. 4)"):
+    """Joint positions (rad), velocities (rad/s) and accelerations (rad/s^2) over time (s)."""
+    plt = _plt()
+    k = 3 if qdd is not None else 2
+    fig, axes = plt.subplots(k, 1, figsize=(11, 2.3 * k), sharex=True)
+    for data, ax, lab in zip((q, qd, qdd), axes, ("q, rad", "qd, rad/s", "qdd, rad/s²")):
+        ax.plot(t, data, lw=0.8)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].legend([f"joint {j + 1}" for j in range(np.shape(q)[1])], ncol=7, fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("t, s")
+    fig.suptitle(title)
+    return fig
+
+
+def torque_comparison_figure(t, measured, predicted, labels=("measured", "predicted"),
+                             title="Measured vs predicted joint torque"):
+    """Per joint: measured and model-predicted torque, N*m."""
+    n = np.shape(measured)[1]
+    fig, axes = _grid(n, title)
+    for j, ax in enumerate(axes):
+        ax.plot(t, measured[:, j], lw=0.6, label=labels[0], color="0.5")
+        ax.plot(t, predicted[:, j], lw=0.8, label=labels[1], color="C3")
+        ax.set_ylabel(f"τ{j + 1}, N·m")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t, s")
+    return fig
+
+
+def estimates_figure(t, estimates: dict, truth=None, title="Disturbance estimates", joints=None):
+    """Per joint: several observers' tau_d (N*m) and, if known, the true external torque."""
+    first = next(iter(estimates.values()))
+    n = np.shape(first)[1]
+    joints = range(n) if joints is None else joints
+    joints = list(joints)
+    fig, axes = _grid(len(joints), title)
+    for ax, j in zip(axes, joints):
+        if truth is not None:
+            ax.plot(t, truth[:, j], color="k", lw=1.2, label="true τ_ext")
+        for name, est in estimates.items():
+            ax.plot(t, est[:, j], lw=0.8, label=name)
+        ax.set_ylabel(f"τd{j + 1}, N·m")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=3)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t, s")
+    return fig

@@ -1,0 +1,241 @@
+"""Identification pipeline on synthetic data (exact dynamics from the C++ core) and on the
+real UR10e logs of the paper (skipped when ../shared is absent)."""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbcd.errors import FitError, InputError
+from mbcd.identification import (IdentifiedModel, compute_base_parameters, identify, lmi_min_eigenvalues,
+                                 observation, ols, sdp, validate, wls)
+from mbcd.identification.base_parameters import BaseParameters
+from mbcd.identification.drive_gains import estimate_drive_gains
+from mbcd.identification.excitation import FourierTrajectory
+from mbcd.identification.processing import check_time_steps, lowpass, period_average, process
+from mbcd.model.parameters import rigid_body_block
+from mbcd.robots import panda, ur10e
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "ur10e"
+K_TABLE2 = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
+
+
+def _truth(robot, seed=3):
+    """Nominal parameters plus rotor inertia and friction (the 'true' robot)."""
+    rng = np.random.default_rng(seed)
+    p = robot.parameters.vector.copy().reshape(robot.n, 14)
+    p[:, 10] = rng.uniform(0.05, 0.5, robot.n)
+    p[:, 11] = rng.uniform(1.0, 10.0, robot.n)
+    p[:, 12] = rng.uniform(1.0, 5.0, robot.n)
+    p[:, 13] = rng.uniform(-0.5, 0.5, robot.n)
+    return p.reshape(-1)
+
+
+def _trajectory(n, seed=0, N=5, T=10.0, amp=0.5):
+    rng = np.random.default_rng(seed)
+    k = np.arange(1, N + 1)
+    return FourierTrajectory(a=rng.standard_normal((n, N)) * amp / k, b=rng.standard_normal((n, N)) * amp / k,
+                             period=T, q_start=rng.uniform(-0.5, 0.5, n))
+
+
+def _synthetic(robot, truth, seed=0, noise=0.3, rate=200.0, periods=2, **kw):
+    tr = _trajectory(robot.n, seed, **kw)
+    t, q, qd, qdd = tr.sample(rate)
+    t = np.concatenate([t[:-1] + k * tr.period for k in range(periods)])
+    q, qd, qdd = (np.tile(x[:-1], (periods, 1)) for x in (q, qd, qdd))
+    rt = robot.with_parameters(truth)
+    rt.friction_sign_velocity = 0.01
+    tau = rt.inverse_dynamics(q, qd, qdd)
+    return t, q, qd, qdd, tau + np.random.default_rng(seed + 100).normal(0, noise, tau.shape)
+
+
+# ---------------------------------------------------------------------------- base parameters
+def test_ur10e_base_parameters_40_plus_18():
+    b = compute_base_parameters(ur10e())
+    assert (b.n_rigid, b.n_friction, b.n_base) == (40, 18, 58)
+    assert b.meta["rank_gap"][0] > 1e-4 > 1e-12 > b.meta["rank_gap"][1]
+
+
+@pytest.mark.parametrize("make", [ur10e, panda])
+def test_base_map_reproduces_torques_and_round_trips(make, tmp_path):
+    r = make()
+    b = compute_base_parameters(r)
+    rng = np.random.default_rng(7)
+    q, qd, qdd = rng.uniform(-2, 2, (3, 50, r.n))
+    W = r.regressor(q, qd, qdd)
+    pi = rng.normal(size=14 * r.n)
+    # W pi = W_b pi_b for any standard vector (independent states from those used for QR)
+    np.testing.assert_allclose(b.regressor(W) @ b.to_base(pi), W @ pi, rtol=1e-9, atol=1e-8)
+    np.testing.assert_allclose(b.matrix() @ pi, b.to_base(pi), atol=1e-12)
+    # back to standard with the dependent entries of another vector: same base parameters
+    nom = r.parameters.vector
+    pstd = b.to_standard(b.to_base(pi), nom)
+    np.testing.assert_allclose(b.to_base(pstd), b.to_base(pi), atol=1e-10)
+    np.testing.assert_array_equal(pstd[b.dependent_indices], nom[b.dependent_indices])
+    b.to_json(tmp_path / "b.json")
+    b2 = BaseParameters.from_json(tmp_path / "b.json")
+    np.testing.assert_array_equal(b2.beta, b.beta)
+    np.testing.assert_array_equal(b2.base_indices, b.base_indices)
+    assert b2.labels == b.labels and len(b.labels) == b.n_base
+
+
+# ---------------------------------------------------------------------------- processing
+def test_lowpass_zero_phase_and_timestep_report():
+    fs = 100.0
+    t = np.arange(0, 20, 1 / fs)
+    x = np.sin(2 * np.pi * 0.4 * t)
+    noisy = x + 0.2 * np.sin(2 * np.pi * 30 * t)
+    y = lowpass(noisy, fs)
+    assert np.max(np.abs(y - x)[200:-200]) < 2e-3  # no delay, 30 Hz removed
+    t2 = t.copy()
+    t2[500:] += 0.05  # a gap of 6 steps
+    rep = check_time_steps(t2)
+    assert rep.gaps == [(501, pytest.approx(0.06))] and rep.rate == pytest.approx(100.0)
+    with pytest.raises(InputError, match="row 11"):
+        check_time_steps(np.r_[t[:10], t[9], t[11:]])
+
+
+def test_acceleration_from_velocity_matches_analytic():
+    tr = _trajectory(3, seed=1)
+    for rate in (100.0, 1000.0):
+        t, q, qd, qdd = tr.sample(rate)
+        pr = process(t, q, qd + np.random.default_rng(0).normal(0, 1e-3, qd.shape))
+        inner = slice(int(rate), -int(rate))
+        err = np.abs(pr.qdd - qdd)[inner].max()
+        assert err < 0.02 * np.abs(qdd).max(), (rate, err)
+
+
+def test_period_average():
+    t = np.arange(0, 30, 0.01)
+    x = np.sin(2 * np.pi * t / 10)[:, None] + np.random.default_rng(0).normal(0, 0.1, (t.size, 1))
+    grid, mean, n = period_average(t, x, 10.0)
+    assert n == 3
+    assert np.std(mean[:, 0] - np.sin(2 * np.pi * grid / 10)) < 0.1 / np.sqrt(3) * 1.3
+
+
+# ---------------------------------------------------------------------------- estimation
+@pytest.mark.parametrize("make", [ur10e, panda])
+def test_ols_wls_sdp_recover_base_parameters(make):
+    r = make()
+    r.friction_sign_velocity = 0.01
+    truth = _truth(r)
+    b = compute_base_parameters(r)
+    t, q, qd, qdd, tau = _synthetic(r, truth)
+    Wb, T = observation(r, b, q, qd, qdd, tau)
+    pb_true = b.to_base(truth)
+    for fit in (ols(Wb, T, r.n, b, r.parameters), wls(Wb, T, r.n, b, r.parameters),
+                sdp(Wb, T, r.n, b, r.parameters, consistency="full"),
+                sdp(Wb, T, r.n, b, r.parameters, consistency="semi")):
+        good = fit.relative_std < 0.01
+        assert good.sum() >= 10
+        rel = np.abs(fit.pi_b - pb_true)[good] / np.abs(pb_true[good])
+        assert rel.max() < 0.02, (fit.method, rel.max())
+        np.testing.assert_allclose(fit.residual_rms, 0.3, rtol=0.1)
+    # the SDP result is physically consistent (eq. 8) and has J, fv, fc >= 0
+    full = sdp(Wb, T, r.n, b, r.parameters, consistency="full", mass_upper_factor=1.1)
+    assert full.status == "optimal"
+    assert lmi_min_eigenvalues(full.pi_standard, "full").min() >= -1e-8
+    p = full.pi_standard.reshape(r.n, 14)
+    assert (p[:, 10:13] >= -1e-8).all() and (p[:, 9] <= 1.1 * r.parameters.mass + 1e-6).all()
+    np.testing.assert_allclose(b.to_base(full.pi_standard), full.pi_b, atol=1e-9)
+
+
+def test_non_excited_joint_is_named():
+    r = ur10e()
+    b = compute_base_parameters(r)
+    t, q, qd, qdd, tau = _synthetic(r, _truth(r), periods=1)
+    q[:, 5] = 0.3
+    qd[:, 5] = 0.0
+    qdd[:, 5] = 0.0
+    Wb, T = observation(r, b, q, qd, qdd, tau)
+    with pytest.raises(FitError, match=r"fv_6.*fc_6|fc_6.*fv_6"):
+        ols(Wb, T, r.n, b)
+
+
+def test_identified_model_json_round_trip_and_robot(tmp_path):
+    r = ur10e()
+    truth = _truth(r)
+    t, q, qd, qdd, tau = _synthetic(r, truth, noise=0.0, periods=1)
+    from mbcd.io import Log
+
+    log = Log(t=t, q=q, qd=qd, tau=tau, meta={"source": "synthetic"})
+    model, fit = identify(r, log, method="ols", nominal=truth, processing={"cutoff": 20.0})
+    model.to_json(tmp_path / "m.json")
+    m2 = IdentifiedModel.from_json(tmp_path / "m.json")
+    np.testing.assert_array_equal(m2.standard, model.standard)
+    np.testing.assert_array_equal(m2.base, model.base)
+    np.testing.assert_array_equal(m2.std, model.std)
+    assert m2.to_json() == model.to_json()
+    rr = m2.robot()
+    assert rr.friction_sign_velocity == 0.01
+    # the identified robot predicts the true torques (noise-free data; filtering error only)
+    pred = rr.inverse_dynamics(q, qd, qdd)
+    assert np.sqrt(np.mean((pred - tau) ** 2, axis=0)).max() < 0.05 * np.abs(tau).max()
+
+
+# ---------------------------------------------------------------------------- drive gains
+@pytest.mark.parametrize("make", [ur10e, panda])
+def test_drive_gains_recovered(make):
+    r = make()
+    r.friction_sign_velocity = 0.01
+    truth = _truth(r)
+    b = compute_base_parameters(r)
+    K = np.linspace(8.0, 11.0, r.n)
+    t, q, qd, qdd, tau_u = _synthetic(r, truth, noise=0.0, amp=1.0)
+    loaded = truth.copy().reshape(r.n, 14)
+    loaded[-1, :10] += rigid_body_block(2.805, [0.05, 0.03, 0.08], np.diag([0.01, 0.012, 0.008]))
+    rl = r.with_parameters(loaded.reshape(-1))
+    tau_l = rl.inverse_dynamics(q, qd, qdd)
+    rng = np.random.default_rng(5)
+    iu = tau_u / K + rng.normal(0, 0.003, tau_u.shape)  # A (about 0.03 N*m)
+    il = tau_l / K + rng.normal(0, 0.003, tau_l.shape)
+    for method in ("ols", "tls", "constrained"):
+        res = estimate_drive_gains(r, b, (q, qd, qdd, iu), (q, qd, qdd, il), 2.805, method=method)
+        np.testing.assert_allclose(res.gains, K, rtol=0.02, err_msg=method)
+        assert (res.gains > 0).all()
+
+
+# ---------------------------------------------------------------------------- real UR10e
+def _paper_parameters():
+    txt = (SHARED / "UR10E_parameters.txt").read_text()
+
+    def get(name):
+        return np.array([float(x) for x in re.search(name + r" = \[([^\]]*)\]", txt).group(1).split()])
+
+    fr = get("pi_frcn").reshape(6, 3)
+    return get("drvGains"), np.hstack([get("pi_rgd").reshape(6, 10), get("pi_drvs")[:, None], fr]).reshape(-1)
+
+
+needs_shared = pytest.mark.skipif(not (SHARED / "identification_data").is_dir(),
+                                  reason=f"real UR10e logs not found in {SHARED}")
+
+
+@needs_shared
+def test_real_ur10e_identification_beats_paper():
+    from mbcd.io import read_ur31
+
+    d = SHARED / "identification_data"
+    r = ur10e()
+    log = read_ur31(d / "ur-20_02_10-30sec_12harm.csv", rows="635:3510", drive_gains=K_TABLE2)
+    v50 = read_ur31(d / "ur-20_02_12-50sec_12harm.csv", rows="355:5090")
+    v40 = read_ur31(d / "ur-20_02_12-40sec_12harm.csv", rows="500:4460")
+    K, pi = _paper_parameters()
+    b = compute_base_parameters(r)
+    paper = IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=K)
+    # our validation reproduces the issue's reference numbers for the paper's parameters
+    ref50 = validate(paper, v50).rms
+    ref40 = validate(paper, v40).rms
+    np.testing.assert_allclose(ref50, [2.80, 3.72, 1.42, 0.51, 0.60, 0.43], atol=0.06)
+    np.testing.assert_allclose(ref40, [2.68, 4.47, 1.90, 0.55, 0.62, 0.50], atol=0.06)
+    model, fit = identify(r, log, method="sdp", drive_gains=K_TABLE2)
+    assert fit.status == "optimal"
+    assert lmi_min_eigenvalues(model.standard).min() >= -1e-8
+    rms50 = validate(model, v50).rms
+    rms40 = validate(model, v40).rms
+    assert (rms50 < ref50).all(), (rms50, ref50)
+    assert (rms40 < ref40).all(), (rms40, ref40)
+    ols_model, _ = identify(r, log, method="ols", drive_gains=K_TABLE2)
+    assert (validate(ols_model, v50).rms < 1.1 * ref50).all()

@@ -1,0 +1,85 @@
+"""Exciting trajectories (eq. 4): boundary conditions, the authors' coefficient layout,
+limits at 1 kHz, export, optimiser and the parallel / Dask sweep."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbcd.errors import InputError
+from mbcd.identification.excitation import (ExcitationLimits, FourierTrajectory, criteria, observation_matrix,
+                                            optimize_excitation, sweep)
+from mbcd.identification.base_parameters import compute_base_parameters
+from mbcd.robots import ur10e
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "ur10e"
+LIM = dict(q_min=[-3.14, -3.14, -1.57, -3.14, -1.57, -1.57], q_max=[3.14, 0, 1.57, 0, 1.57, 1.57],
+           qd_max=[1.57, 1.57, 1.57, 3.14, 3.14, 3.14], qdd_max=[2.5, 1, 1, 1, 1, 2.5],
+           q_start=[0, -1.5708, 0, -1.5708, 0, 0])
+
+
+def test_boundary_conditions_and_derivatives():
+    rng = np.random.default_rng(0)
+    tr = FourierTrajectory(a=rng.normal(size=(3, 4)), b=rng.normal(size=(3, 4)), period=7.0, q_start=[0.1, -0.2, 0.3])
+    q, qd, qdd = tr.evaluate(np.array([0.0, 7.0]))
+    np.testing.assert_allclose(q, [tr.q_start, tr.q_start], atol=1e-9)
+    np.testing.assert_allclose(qd, 0, atol=1e-9)
+    np.testing.assert_allclose(qdd, 0, atol=1e-9)
+    t = np.linspace(0.5, 6.5, 50)
+    h = 1e-6
+    qp, qdp, _ = tr.evaluate(t + h)
+    qm, qdm, _ = tr.evaluate(t - h)
+    _, qd0, qdd0 = tr.evaluate(t)
+    np.testing.assert_allclose((qp - qm) / (2 * h), qd0, atol=1e-6)
+    np.testing.assert_allclose((qdp - qdm) / (2 * h), qdd0, atol=1e-5)
+
+
+@pytest.mark.skipif(not (SHARED / "ptrnSrch_N12T30QR.mat").is_file(), reason=f"{SHARED} not found")
+def test_authors_solution_layout_and_its_violations():
+    import scipy.io
+
+    m = scipy.io.loadmat(str(SHARED / "ptrnSrch_N12T30QR.mat"))
+    tr = FourierTrajectory.from_mat(SHARED / "ptrnSrch_N12T30QR.mat")
+    np.testing.assert_allclose(tr.c_pol, m["c_pol"], atol=1e-9)  # our polynomial = theirs
+    lim = ExcitationLimits.from_json(SHARED / "excitation_limits.json")
+    v = " ".join(tr.limit_violations(lim))
+    # the README: at 1 kHz it exceeds qdd of joints 2 and 4 (1.04, 1.10) and reaches -181 deg on joint 2
+    assert "joint 2: |qdd| 1.03" in v and "joint 4: |qdd| 1.09" in v and "joint 2: q -3.16" in v
+
+
+def test_infeasible_limits_are_named(tmp_path):
+    bad = dict(LIM, q_start=[0, 0.5, 0, -1.5708, 0, 0])
+    with pytest.raises(InputError, match="joint 2 q_start"):
+        ExcitationLimits(**bad)
+    with pytest.raises(InputError, match="joint 3 qdd_max"):
+        ExcitationLimits(**dict(LIM, qdd_max=[2.5, 1, 0, 1, 1, 2.5]))
+
+
+def test_optimiser_meets_limits_and_exports(tmp_path):
+    r = ur10e()
+    base = compute_base_parameters(r)
+    lim = ExcitationLimits(**LIM)
+    res = optimize_excitation(r, lim, 3, 10.0, time_limit=4.0, base=base)
+    assert res.limits_ok and res.trajectory.limit_violations(lim) == []
+    assert np.isfinite(res.cond) and res.cond == pytest.approx(criteria(observation_matrix(r, base, res.trajectory))["cond"])
+    res.trajectory.to_json(tmp_path / "t.json")
+    tr2 = FourierTrajectory.from_json(tmp_path / "t.json")
+    np.testing.assert_array_equal(tr2.a, res.trajectory.a)
+    res.trajectory.to_csv(tmp_path / "t.csv", rate=100)
+    head = (tmp_path / "t.csv").read_text().splitlines()
+    assert head[0] == "t," + ",".join(f"q{j}" for j in range(1, 7)) + "," + ",".join(
+        f"qd{j}" for j in range(1, 7)) + "," + ",".join(f"qdd{j}" for j in range(1, 7))
+    assert len(head) == 1 + 1001
+
+
+def test_sweep_on_dask_local_cluster():
+    distributed = pytest.importorskip("distributed")
+    lim = ExcitationLimits(**LIM)
+    with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        seen = []
+        out = sweep("ur10e", lim, periods=(10,), harmonics=(2, 3), time_limit=1.5, scheduler=client,
+                    progress=lambda k, n: seen.append((k, n)))
+    assert [(d["period"], d["harmonics"]) for d in out] == [(10.0, 2), (10.0, 3)]
+    assert all(d["limits_ok"] for d in out) and seen[-1] == (2, 2)
