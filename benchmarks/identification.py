@@ -26,4 +26,4 @@ for method in ("ols", "sdp"):
     out[method] = {"seconds": sec, **rms}
     print(f"{method:4s} {sec:6.2f} s  50sec {rms['50sec']}  40sec {rms['40sec']}")
 print("paper      50sec [2.80 3.72 1.42 0.51 0.60 0.43]  40sec [2.68 4.47 1.90 0.55 0.62 0.50]")
-Path("benchmarks/identification.json").write_text(json.dumps(out, indent=1))
+Path("benchmarks/results/identification.json").write_text(json.dumps(out, indent=1))

@@ -18,7 +18,7 @@ from .parquet import read_parquet, write_parquet
 from .rows import parse_rows, split_data_spec
 from .ur31 import read_ur31
 
-FORMATS = ("csv", "parquet", "ur31")
+FORMATS = ("csv", "parquet", "ur31", "rosbag", "rtde")
 _EXT = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
 
 
@@ -34,7 +34,14 @@ def detect_format(path, format: str | None = None) -> str:
             raise InputError(f"unknown format {format!r}; expected one of {', '.join(FORMATS)}",
                              file=path)
         return fmt
+    from .rosbag import is_rosbag  # real-robot formats (issue 7): rosbag dir/.db3/.mcap, RTDE CSV
+    from .rtde import is_rtde_csv
+
+    if is_rosbag(path):
+        return "rosbag"
     fmt = _EXT.get(Path(path).suffix.lower())
+    if fmt == "csv" and is_rtde_csv(path):
+        return "rtde"
     if fmt is None:
         raise InputError(f"cannot tell the log format from the extension "
                          f"'{Path(path).suffix}'; expected .csv or .parquet, or pass --format "
@@ -42,13 +49,24 @@ def detect_format(path, format: str | None = None) -> str:
     return fmt
 
 
-def read_log(path, format: str | None = None, rows=None, drive_gains=None) -> Log:
+def read_log(path, format: str | None = None, rows=None, drive_gains=None, *,
+             joint_names=None, topic=None) -> Log:
     """Read a log in any supported format (see :func:`detect_format`).
 
     ``rows``: None or ``"A:B"`` / ``(A, B)``, 1-based inclusive data rows.
     ``drive_gains``: K per joint (N*m/A); when given, ``tau = K * current``.
+    ``joint_names`` / ``topic``: for ROS 2 bags only (:func:`mbcd.io.rosbag.read_rosbag`).
     """
     fmt = detect_format(path, format)
+    if fmt == "rosbag":
+        from .rosbag import read_rosbag
+
+        return read_rosbag(path, topic=topic, joint_names=joint_names, rows=rows,
+                           drive_gains=drive_gains)
+    if fmt == "rtde":
+        from .rtde import read_rtde
+
+        return read_rtde(path, rows=rows, drive_gains=drive_gains)
     if fmt == "ur31":
         return read_ur31(path, rows=rows, drive_gains=drive_gains)
     log = read_csv(path, rows=rows) if fmt == "csv" else read_parquet(path, rows=rows)

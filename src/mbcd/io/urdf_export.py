@@ -1,0 +1,189 @@
+"""Write identified inertial parameters back into a copy of a URDF.
+
+Given the robot's URDF and a 14n standard parameter vector (paper eq. 3, per joint
+``[Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo]``, inertia about the joint frame origin),
+each moving joint's child link gets a new ``<inertial>``:
+
+- ``<mass value=m>`` (kg);
+- ``<origin xyz=c rpy="0 0 0">`` with the centre of mass ``c = h / m`` (m) in the link frame
+  (the URDF link frame is the joint frame of Pinocchio, the frame of eq. 3);
+- ``<inertia>`` about the centre of mass, ``I_c = I_o - m (|c|^2 1 - c c^T)`` (parallel-axis
+  theorem, kg*m^2), axes of the link frame.
+
+Friction goes into ``<dynamics damping=fv friction=fc/>`` on the joint (URDF's viscous
+N*m*s/rad and Coulomb N*m); the rotor inertia J (kg*m^2) and the offset fo (N*m) have no
+URDF element and are written in a comment next to the joint, with fv and fc. mbcd's
+loader does not read these back (only the rigid-body part round-trips).
+
+Links merged through fixed joints: Pinocchio (and so :class:`mbcd.model.Robot`) lumps a
+link attached by a fixed joint into its moving parent, and the identified parameters
+describe that lumped body. The whole body is written onto the link directly attached to
+the moving joint, and the ``<inertial>`` of every link hanging from it by fixed joints is
+removed (a comment says so), so the written URDF loads to exactly the given parameters.
+Joints locked when the model was loaded (``Robot.from_urdf(fixed_joints=...)``, e.g. the
+Panda's fingers: movable in the URDF, absent from the model's joints) are treated the same
+way and stay movable in the copy; load the copy with the same ``fixed_joints``.
+Refuses non-physical parameters (m <= 0, or an inertia about the centre of mass that is
+not positive definite or breaks the triangle inequality) with :class:`InputError`.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from mbcd.errors import InputError, ModelError
+from mbcd.model.parameters import PARAMETERS_PER_JOINT, StandardParameters
+
+from .atomic import atomic_write
+
+
+def inertial_about_com(block, *, joint: str = "?", tol: float = 1e-12):
+    """(m kg, c (3,) m, I_c (3, 3) kg*m^2) of one eq. 3 block; :class:`InputError` when the
+    body is not physical (m <= 0, I_c not positive definite or not satisfying the
+    triangle inequality within ``tol``)."""
+    b = np.asarray(block, dtype=float)
+    m = float(b[9])
+    if not np.isfinite(b[:10]).all():
+        raise InputError(f"joint '{joint}': inertial parameters are not finite: {b[:10].tolist()}",
+                         column=f"m ({joint})")
+    if not m > 0:
+        raise InputError(f"joint '{joint}': link mass m = {m!r} kg; expected m > 0 (a URDF link "
+                         "needs a positive mass; use a physically consistent estimate, e.g. the "
+                         "SDP fit)", column=f"m ({joint})")
+    h = b[6:9]
+    c = h / m
+    Io = np.array([[b[0], b[1], b[2]], [b[1], b[3], b[4]], [b[2], b[4], b[5]]])
+    Ic = Io - m * (c @ c * np.eye(3) - np.outer(c, c))
+    ev = np.linalg.eigvalsh(Ic)
+    scale = max(1.0, float(np.abs(ev).max()))
+    if ev.min() <= tol * scale:
+        raise InputError(f"joint '{joint}': inertia about the centre of mass has eigenvalues "
+                         f"{ev.tolist()} kg*m^2; expected all > 0 (not a physical body; use a "
+                         "physically consistent estimate, e.g. the SDP fit)", column=f"I ({joint})")
+    e = np.sort(ev)
+    if e[0] + e[1] < e[2] - tol * scale:
+        raise InputError(f"joint '{joint}': principal inertias {e.tolist()} kg*m^2 break the "
+                         "triangle inequality I1 + I2 >= I3; expected a physical body",
+                         column=f"I ({joint})")
+    return m, c, Ic
+
+
+def _num(x: float) -> str:
+    x = float(x)
+    return "0" if x == 0 else repr(x)
+
+
+def urdf_with_parameters(urdf_text: str, joint_names: Sequence[str], pi, *,
+                         source: str = "<urdf>") -> str:
+    """The URDF text with the inertials of the moving links replaced by ``pi`` (14n, eq. 3;
+    joint j of ``joint_names`` owns block j). See the module docstring."""
+    p = pi if isinstance(pi, StandardParameters) else StandardParameters(pi)
+    names = list(joint_names)
+    if p.n_joints != len(names):
+        raise InputError(f"parameter vector has {p.n_joints * PARAMETERS_PER_JOINT} entries "
+                         f"({p.n_joints} joints); expected {PARAMETERS_PER_JOINT * len(names)} for "
+                         f"the joints {names}")
+    try:
+        parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+        root = ET.fromstring(urdf_text, parser=parser)
+    except ET.ParseError as exc:
+        raise ModelError(f"{source}: not valid XML: {exc}") from exc
+    if root.tag != "robot":
+        raise ModelError(f"{source}: root element is <{root.tag}>; expected <robot> (URDF)")
+    links = {ln.get("name"): ln for ln in root.findall("link")}
+    joints = {jn.get("name"): jn for jn in root.findall("joint")}
+    children_of: dict[str, list] = {}
+    for jn in root.findall("joint"):
+        parent = jn.find("parent")
+        if parent is not None:
+            children_of.setdefault(parent.get("link"), []).append(jn)
+
+    movable = [jn for jn, el in joints.items() if el.get("type") not in ("fixed", "floating", "planar")]
+    # movable URDF joints that are not model joints were locked (Robot.from_urdf(fixed_joints=)):
+    # Pinocchio lumps their children like fixed ones
+    locked = {jn for jn in movable if jn not in names}
+    blocks = p.blocks
+    bodies = []  # check everything before touching the tree
+    for j, jname in enumerate(names):
+        if jname not in joints:
+            raise ModelError(f"{source}: joint '{jname}' is not in the URDF; joints are {sorted(joints)}")
+        bodies.append(inertial_about_com(blocks[j], joint=jname))
+
+    pos = {id(el): k for k, el in enumerate(root)}
+    comments = []  # (index in root, element) to insert, from the end
+    for j, jname in enumerate(names):
+        jel = joints[jname]
+        child = jel.find("child").get("link")
+        link = links[child]
+        m, c, Ic = bodies[j]
+        old = link.find("inertial")
+        idx = 0
+        if old is not None:
+            idx = list(link).index(old)
+            link.remove(old)
+        inertial = ET.Element("inertial")
+        ET.SubElement(inertial, "origin", xyz=" ".join(_num(x) for x in c), rpy="0 0 0")
+        ET.SubElement(inertial, "mass", value=_num(m))
+        ET.SubElement(inertial, "inertia", ixx=_num(Ic[0, 0]), ixy=_num(Ic[0, 1]),
+                      ixz=_num(Ic[0, 2]), iyy=_num(Ic[1, 1]), iyz=_num(Ic[1, 2]),
+                      izz=_num(Ic[2, 2]))
+        link.insert(idx, inertial)
+        link.insert(idx, ET.Comment(
+            f" mbcd: identified inertial of the body moved by joint '{jname}' (eq. 3 block "
+            f"{j + 1}), centre of mass and inertia about it in the link frame "))
+        # fixed descendants: lumped into this body by Pinocchio
+        stack = list(children_of.get(child, []))
+        while stack:
+            cj = stack.pop()
+            if cj.get("type") != "fixed" and cj.get("name") not in locked:
+                continue
+            cl = links.get(cj.find("child").get("link"))
+            if cl is None:
+                continue
+            ci = cl.find("inertial")
+            if ci is not None:
+                k = list(cl).index(ci)
+                cl.remove(ci)
+                cl.insert(k, ET.Comment(
+                    f" mbcd: inertial removed: this link is fixed (or locked) to '{child}', whose "
+                    "identified inertial includes it "))
+            stack.extend(children_of.get(cl.get("name"), []))
+        # friction and rotor inertia on the joint
+        J, fv, fc, fo = (float(x) for x in blocks[j, 10:14])
+        dyn = jel.find("dynamics")
+        if dyn is None:
+            dyn = ET.SubElement(jel, "dynamics")
+        dyn.attrib.clear()
+        dyn.set("damping", _num(fv))
+        dyn.set("friction", _num(fc))
+        comments.append((pos[id(jel)], ET.Comment(
+            f" mbcd: joint '{jname}': rotor inertia J = {J!r} kg*m^2, viscous fv = {fv!r} "
+            f"N*m*s/rad (dynamics damping), Coulomb fc = {fc!r} N*m (dynamics friction), "
+            f"offset fo = {fo!r} N*m ")))
+    for k, el in sorted(comments, key=lambda x: -x[0]):
+        root.insert(k, el)
+    root.insert(0, ET.Comment(" inertial parameters written by mbcd (identified model); "
+                              f"original: {source} "))
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def write_urdf(robot, pi, out, *, urdf=None, overwrite: bool = False) -> Path:
+    """Write a copy of ``robot``'s URDF (or ``urdf``, a path) with parameters ``pi``
+    (14n, eq. 3) to ``out`` (atomically; an existing file only with ``overwrite``)."""
+    src = Path(urdf if urdf is not None else (robot.source or ""))
+    if not src.is_file() or src.suffix.lower() != ".urdf":
+        raise InputError(f"robot '{robot.name}' has no URDF file to copy (source: "
+                         f"{robot.source!r}); expected a .urdf description (pass urdf=)",
+                         file=str(src) if str(src) else None)
+    text = urdf_with_parameters(src.read_text(), robot.joint_names, pi, source=str(src))
+    out = Path(out)
+    with atomic_write(out, overwrite=overwrite) as f:
+        f.write(text)
+    return out
+
+
+__all__ = ["inertial_about_com", "urdf_with_parameters", "write_urdf"]
