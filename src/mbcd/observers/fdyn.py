@@ -1,0 +1,45 @@
+"""Filtered dynamics observer (paper eqs. 31-35, section 3.1.5) and its band-pass
+variant (Ho and Song 2013). Algorithm: cpp/include/mbcd/observers/filtered_dynamics.hpp."""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _core
+from .base import DisturbanceObserver, coriolis_method, per_joint
+
+
+class FilteredDynamicsObserver(DisturbanceObserver):
+    """Filtered dynamics observer, eq. 35, with F(s) = w/(s + w) (eq. 31).
+
+    ``cutoff`` w in rad/s (scalar or per joint); the estimate is the true disturbance
+    through F(s), a first-order lag of time constant 1/w. First-order IIR filters from
+    the bilinear transform, prewarped at w when ``prewarp`` (section 3.1.5). With
+    ``prewarp=False`` it equals :class:`MomentumObserver` with gain w (Van Damme et al.).
+    ``lower_cutoff`` (rad/s) turns it into the band-pass variant s/(s + w_l) * w/(s + w).
+    """
+
+    kind = "fdyn"
+
+    def __init__(self, robot, cutoff=50.0, *, lower_cutoff=None, prewarp: bool = True,
+                 coriolis: str = "analytic", fd_step: float = 1e-6):
+        super().__init__(robot)
+        c = _core.FilteredDynamicsConfig()
+        c.cutoff = per_joint(cutoff, self.n, "cutoff", "rad/s")
+        if lower_cutoff is not None:
+            c.lower_cutoff = per_joint(lower_cutoff, self.n, "lower_cutoff", "rad/s")
+            if np.any(c.lower_cutoff >= c.cutoff):
+                raise ValueError("lower_cutoff must be below cutoff on every joint (rad/s) for a band-pass")
+            self.kind = "fdyn_bandpass"
+        c.prewarp = bool(prewarp)
+        c.coriolis = coriolis_method(coriolis)
+        c.fd_step = float(fd_step)
+        self.config = c
+        self._core = _core.FilteredDynamicsObserver(self.robot.core, c)
+
+    @staticmethod
+    def realised_cutoff(cutoff, dt: float, prewarp: bool = True):
+        """Continuous cut-off W (rad/s) the discrete filter realises: (2/dt) tan(w dt/2)
+        with prewarping (skipped when w dt/2 >= pi/4, as in C++), else w."""
+        w = np.asarray(cutoff, float)
+        half = 0.5 * w * dt
+        return np.where(prewarp & (half < np.pi / 4), 2.0 / dt * np.tan(half), w)
