@@ -51,11 +51,13 @@ int main(int argc, char** argv) {
   const double t_p = us_per_call([&](int i) { mbcd::momentum(model, data, Q[i % K], QD[i % K], out); sink += out[0]; }, reps);
   const double t_id = us_per_call([&](int i) { mbcd::inverse_dynamics(model, data, Q[i % K], QD[i % K], QDD[i % K], out); sink += out[0]; }, reps);
   const double t_Y = us_per_call([&](int i) { mbcd::regressor(model, data, Q[i % K], QD[i % K], QDD[i % K], Y); sink += Y(0, 0); }, reps);
+  Eigen::VectorXd o2(n), o3(n);
+  const double t_fused = us_per_call([&](int i) { mbcd::momentum_terms(model, data, Q[i % K], QD[i % K], out, o2, o3); sink += out[0] + o2[0] + o3[0]; }, reps);
   const double t_F = us_per_call([&](int i) { mbcd::friction(model, QD[i % K], out); sink += out[0]; }, reps);
   std::printf(
       "{\"M\": %.4f, \"coriolis_transpose_qd\": %.4f, \"coriolis_transpose_qd_eq37\": %.4f, \"g\": %.4f, "
       "\"momentum\": %.4f, \"inverse_dynamics\": %.4f, \"regressor\": %.4f, \"friction\": %.4f, \"n\": %d, "
       "\"sink\": %g}\n",
-      t_M, t_ctqd, t_ctqd_fd, t_g, t_p, t_id, t_Y, t_F, n, sink);
+      t_M, t_ctqd, t_ctqd_fd, t_g, t_p, t_id, t_Y, t_F, t_fused, n, sink);
   return 0;
 }

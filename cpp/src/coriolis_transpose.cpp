@@ -37,4 +37,30 @@ void coriolis_transpose_qd(const Model& model, Data& data, const ConstVectorRef&
   }
 }
 
+void momentum_terms(const Model& model, Data& data, const ConstVectorRef& q, const ConstVectorRef& qd,
+                    VectorRef p, VectorRef ctqd, VectorRef g) noexcept {
+  const auto& mi = model.impl();
+  const auto& m = mi.pin;
+  auto& d = data.impl();
+  pinocchio::forwardKinematics(m, d.pin, q, qd);
+  const int nj = m.njoints;
+  // Gravity as RNEA sees it: every body accelerates by -g, so its wrench is I_k (-X_{k<-0} g).
+  const pinocchio::Motion minus_g = -m.gravity;
+  for (int i = 1; i < nj; ++i) {
+    d.momentum_sum[i] = m.inertias[i] * d.pin.v[i];
+    d.gravity_sum[i] = m.inertias[i] * d.pin.oMi[i].actInv(minus_g);
+  }
+  for (int i = nj - 1; i >= 1; --i) {
+    const auto& axis = mi.axes[i - 1];
+    p[i - 1] = axis.dot(d.momentum_sum[i].angular()) + m.armature[i - 1] * qd[i - 1];
+    ctqd[i - 1] = -axis.dot(d.pin.v[i].cross(d.momentum_sum[i]).angular());
+    g[i - 1] = axis.dot(d.gravity_sum[i].angular());
+    const auto parent = m.parents[i];
+    if (parent > 0) {
+      d.momentum_sum[parent] += d.pin.liMi[i].act(d.momentum_sum[i]);
+      d.gravity_sum[parent] += d.pin.liMi[i].act(d.gravity_sum[i]);
+    }
+  }
+}
+
 }  // namespace mbcd

@@ -15,6 +15,7 @@ DataImpl::DataImpl(const ModelImpl& m)
       zeros(Vector::Zero(m.pin.nv)),
       tmp_a(m.pin.nv), tmp_b(m.pin.nv), tmp_c(m.pin.nv), q_shift(m.pin.nq),
       momentum_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()),
+      gravity_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()),
       axes_world(static_cast<std::size_t>(m.pin.nv), pinocchio::Motion::Zero()) {}
 
 // Checks the parsed model is a serial chain of 1-DoF revolute joints and fills

@@ -25,6 +25,7 @@ int main() {
   std::mt19937 gen(42);
   std::uniform_real_distribution<double> U(-2.0, 2.0);
   Eigen::VectorXd q(n), qd(n), qdd(n), tau(n), tau_y(n), a(n), b(n), p(n), g(n), f(n);
+  Eigen::VectorXd p2(n), c2(n), g2(n);
   Eigen::MatrixXd M(n, n), Y(n, 14 * n);
   for (int trial = 0; trial < 50; ++trial) {
     for (int i = 0; i < n; ++i) {
@@ -41,6 +42,12 @@ int main() {
     mbcd::momentum(model, data, q, qd, p);
     mbcd::gravity(model, data, q, g);
     mbcd::friction(model, qd, f);
+    const long long before_fused = mbcd_test::allocations();
+    mbcd::momentum_terms(model, data, q, qd, p2, c2, g2);
+    CHECK(mbcd_test::allocations() == before_fused);
+    CHECK((p2 - p).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK((c2 - a).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK((g2 - g).cwiseAbs().maxCoeff() < 1e-12);
     const long long used = mbcd_test::allocations() - before;
     CHECK(used == 0);
 

@@ -33,6 +33,13 @@ void coriolis(const Model& model, Data& data, const ConstVectorRef& q, const Con
 void coriolis_transpose_qd(const Model& model, Data& data, const ConstVectorRef& q,
                            const ConstVectorRef& qd, VectorRef out) noexcept;
 
+/// p = M(q) qd (eq. 22), C(q, qd)^T qd and g(q) in one pass: what every momentum-type
+/// observer needs per step (eqs. 23, 25). One forward kinematics, then one backward
+/// pass that sums each subtree's momentum H_i and gravity wrench G_i:
+///   p_i = S_i . H_i + J_i qd_i,  (C^T qd)_i = -S_i . (v_i x* H_i),  g_i = S_i . G_i.
+void momentum_terms(const Model& model, Data& data, const ConstVectorRef& q, const ConstVectorRef& qd,
+                    VectorRef p, VectorRef ctqd, VectorRef g) noexcept;
+
 /// C(q, qd)^T qd by the paper's finite-difference scheme (eqs. 36-37):
 /// M_dot qd = sum_i qd_i dM/dq_i qd with each dM/dq_i qd taken by a central
 /// difference of rnea_0(q + step e_i, 0, qd) (the paper writes a forward

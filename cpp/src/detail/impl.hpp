@@ -31,6 +31,7 @@ struct DataImpl {
   Vector tmp_a, tmp_b, tmp_c;
   Vector q_shift;
   pinocchio::container::aligned_vector<pinocchio::Force> momentum_sum;   // subtree sum of I v, per body
+  pinocchio::container::aligned_vector<pinocchio::Force> gravity_sum;    // subtree sum of gravity wrenches
   pinocchio::container::aligned_vector<pinocchio::Motion> axes_world;    // S_i in the world frame
 };
 

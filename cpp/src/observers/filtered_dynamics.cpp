@@ -51,9 +51,7 @@ void FilteredDynamicsObserver::coefficients(double dt) noexcept {
 
 void FilteredDynamicsObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                      const ConstVectorRef& tau) noexcept {
-  momentum(model_, data_, q, qd, p_);
-  coriolis_transpose(q, qd, ctqd_);
-  gravity(model_, data_, q, g_);
+  momentum_terms(q, qd, p_, ctqd_, g_);
   friction(model_, qd, f_);
   x_ = f_ + g_ - ctqd_ - tau;  // input of F in eq. 35
 }

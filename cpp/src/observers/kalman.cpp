@@ -116,10 +116,8 @@ KalmanDisturbanceObserver::KalmanDisturbanceObserver(const Model& model, Config 
 
 void KalmanDisturbanceObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                       const ConstVectorRef& tau) noexcept {
-  mass_matrix(model_, data_, q, M_);
-  p_.noalias() = M_ * qd;
-  coriolis_transpose(q, qd, ctqd_);
-  gravity(model_, data_, q, g_);
+  mass_matrix(model_, data_, q, M_);  // needed anyway for R_p = M R_qd M^T
+  momentum_terms(q, qd, p_, ctqd_, g_);
   friction(model_, qd, f_);
   u_ = tau + ctqd_ - g_ - f_;
 }

@@ -29,9 +29,7 @@ MomentumObserver::MomentumObserver(const Model& model, Config config)
 }
 
 void MomentumObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau) noexcept {
-  momentum(model_, data_, q, qd, p_);
-  coriolis_transpose(q, qd, ctqd_);
-  gravity(model_, data_, q, g_);
+  momentum_terms(q, qd, p_, ctqd_, g_);
   friction(model_, qd, f_);
   b_ = tau + ctqd_ - g_ - f_;
 }

@@ -45,9 +45,7 @@ SlidingModeObserver::SlidingModeObserver(const Model& model, Config config)
 
 void SlidingModeObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                 const ConstVectorRef& tau) noexcept {
-  momentum(model_, data_, q, qd, p_);
-  coriolis_transpose(q, qd, ctqd_);
-  gravity(model_, data_, q, g_);
+  momentum_terms(q, qd, p_, ctqd_, g_);
   friction(model_, qd, f_);
   u_ = tau + ctqd_ - g_ - f_;
 }

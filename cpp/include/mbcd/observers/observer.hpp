@@ -83,6 +83,18 @@ class Observer {
       coriolis_transpose_qd(model_, data_, q, qd, out);
     }
   }
+  /// p = M qd, C^T qd and g together: one fused pass when C^T qd is analytic
+  /// (mbcd::momentum_terms), three calls with the eq. 37 variant.
+  void momentum_terms(const ConstVectorRef& q, const ConstVectorRef& qd, VectorRef p, VectorRef ctqd,
+                      VectorRef g) noexcept {
+    if (coriolis_method_ == CoriolisMethod::kFiniteDifference) {
+      momentum(model_, data_, q, qd, p);
+      coriolis_transpose_qd_fd(model_, data_, q, qd, ctqd, fd_step_);
+      gravity(model_, data_, q, g);
+    } else {
+      mbcd::momentum_terms(model_, data_, q, qd, p, ctqd, g);
+    }
+  }
   void set_coriolis(CoriolisMethod m, double fd_step) noexcept {
     coriolis_method_ = m;
     fd_step_ = fd_step;

@@ -1,0 +1,19 @@
+"""Collision detection on disturbance estimates (paper sections 2.3 and 3.4).
+
+Takes tau_d arrays from :mod:`mbcd.observers` and thresholds; never imports
+identification or sim. Per-sample detectors and filters are in the C++ core.
+"""
+from .bandpass import apply_filter, band_pass, band_pass_spec, fit_two_channels, low_pass, low_pass_spec
+from .detector import DetectionResult, Event, causal_acceleration, detect_multi
+from .metrics import (collision_intervals, detectable_force, detection_times, evaluate_run, false_alarm_rate,
+                      summarize)
+from .thresholds import (Run, StaticThresholds, TimeVaryingThresholds, load_thresholds, model_identity,
+                         observer_identity, parameters_hash)
+
+__all__ = [
+    "apply_filter", "band_pass", "band_pass_spec", "fit_two_channels", "low_pass", "low_pass_spec",
+    "DetectionResult", "Event", "causal_acceleration", "detect_multi",
+    "collision_intervals", "detectable_force", "detection_times", "evaluate_run", "false_alarm_rate", "summarize",
+    "Run", "StaticThresholds", "TimeVaryingThresholds", "load_thresholds", "model_identity",
+    "observer_identity", "parameters_hash",
+]

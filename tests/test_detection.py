@@ -1,0 +1,226 @@
+"""Collision detection (paper sections 2.3, 3.4): synthetic tau_d streams with known
+crossing samples, margins, JSON round trip and refusals, time-varying LP fit, band-pass,
+OR-fusion and metrics."""
+import json
+
+import numpy as np
+import pytest
+
+from mbcd import _core
+from mbcd.detection import (Run, StaticThresholds, TimeVaryingThresholds, band_pass, causal_acceleration,
+                            detect_multi, detectable_force, evaluate_run, load_thresholds, model_identity,
+                            observer_identity, summarize)
+from mbcd.errors import FitError, InputError
+
+RNG = np.random.default_rng(7)
+DT = 0.002
+
+
+def quiet_run(N=5000, n=3, scale=(1.0, 2.0, 0.5), offset=(0.0, 0.5, -0.2), seed=0):
+    rng = np.random.default_rng(seed)
+    t = 100.0 + DT * np.arange(N)
+    x = np.asarray(offset) + np.asarray(scale) * np.clip(rng.standard_normal((N, n)), -3, 3) / 3
+    return x, t
+
+
+def test_static_fit_margin_definition():
+    x, t = quiet_run()
+    thr = StaticThresholds.fit(x, t, margin=0.1)
+    lo, hi = x.min(0), x.max(0)
+    h = (hi - lo) / 2
+    np.testing.assert_allclose(thr.lower, lo - 0.1 * h, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(thr.upper, hi + 0.1 * h, rtol=0, atol=1e-12)
+    # symmetric zero-centred data: the paper's +-(1+margin) max|tau_d|
+    y = np.array([[-2.0], [1.0], [2.0]])
+    s = StaticThresholds.fit(y, np.arange(3.0), margin=0.05)
+    assert s.lower[0] == pytest.approx(-2.1) and s.upper[0] == pytest.approx(2.1)
+    # global bounds from several runs cover all of them
+    x2, t2 = quiet_run(seed=1, offset=(1.0, 0.0, 0.0))
+    g = StaticThresholds.fit([(x, t), (x2, t2)], margin=0.0)
+    assert np.all(g.upper >= np.maximum(x.max(0), x2.max(0))) and g.upper[0] == pytest.approx(x2[:, 0].max())
+    # no false alarm on the training data itself
+    assert not thr.detect(x, t).detected
+
+
+def test_detection_at_exact_sample_latch_and_min_duration():
+    x, t = quiet_run()
+    thr = StaticThresholds.fit(x, t, margin=0.1, min_duration=1)
+    y = np.zeros_like(x)
+    k0 = 1234
+    y[k0:k0 + 40, 1] = thr.upper[1] + 0.01          # joint 2 above from sample k0
+    y[k0 + 10:k0 + 40, 2] = thr.lower[2] - 0.3       # joint 3 below 10 samples later
+    y[3000:3005, 0] = thr.upper[0] * 1.5             # a second excursion
+    r = thr.detect(y, t)
+    assert len(r.events) == 1                        # latched
+    e = r.events[0]
+    assert e.sample == k0 and e.time == pytest.approx(t[k0], abs=1e-12)
+    assert e.first_joint == 1 and e.joints == [1] and e.sign[1] == 1
+    assert e.joint_time[2] == pytest.approx(t[k0 + 10]) and e.sign[2] == -1
+    assert e.joint_time[0] == pytest.approx(t[3000])  # recorded while latched
+    d = r.to_dict()
+    assert d["detected"] and d["joints"]["2"] == pytest.approx(t[k0]) and d["events"][0]["sign"] == {"1": 1, "2": 1, "3": -1}
+    # re-armed: one event per excursion
+    r2 = thr.detect(y, t, rearm=True)
+    assert [ev.sample for ev in r2.events] == [k0, 3000]
+    # min_duration 5: a 3-sample spike is ignored, a 5-sample run fires at its 5th sample
+    thr.min_duration = 5
+    z = np.zeros_like(x)
+    z[100:103, 0] = 10.0
+    z[200:260, 0] = 10.0
+    r3 = thr.detect(z, t)
+    assert len(r3.events) == 1 and r3.events[0].sample == 204
+
+
+def test_core_step_reset_and_status():
+    det = _core.StaticThresholdDetector(np.array([-1.0, -1.0]), np.array([1.0, 1.0]), 2)
+    S = _core.DetectionStatus
+    assert det.step(np.array([0.0, 1.5]), 0.0) == S.PENDING
+    assert det.step(np.array([0.0, 1.5]), 0.1) == S.DETECTED
+    assert det.step(np.array([0.0, 0.0]), 0.2) == S.LATCHED
+    assert det.event["time"] == 0.1 and det.event["first_joint"] == 1
+    det.reset()
+    assert not det.event["detected"] and det.status == S.NOT_STARTED
+    with pytest.raises(ValueError, match="min_duration"):
+        _core.StaticThresholdDetector(np.array([-1.0]), np.array([1.0]), 0)
+    with pytest.raises(ValueError, match="not below"):
+        _core.StaticThresholdDetector(np.array([1.0]), np.array([1.0]), 1)
+
+
+def test_json_round_trip_and_refusals(tmp_path):
+    x, t = quiet_run()
+    ident = model_identity("ur10e", np.arange(84.0))
+    obs = observer_identity("momentum", {"gain": np.array([30.0] * 3)})
+    thr = StaticThresholds.fit(x, t, margin=0.07, min_duration=3, model=ident, observer=obs, settling_time=0.5)
+    p = tmp_path / "thr.json"
+    thr.to_json(p)
+    back = load_thresholds(p)
+    assert isinstance(back, StaticThresholds)
+    np.testing.assert_array_equal(back.lower, thr.lower)
+    np.testing.assert_array_equal(back.upper, thr.upper)
+    assert back.min_duration == 3 and back.margin == 0.07
+    assert back.observer == {"kind": "momentum", "tuning": {"gain": [30.0, 30.0, 30.0]}}
+    with pytest.raises(Exception, match="thr.json"):
+        thr.to_json(p)  # never overwritten silently
+    # the same identity passes
+    back.check_compatible(robot="ur10e", parameters_hash=ident["parameters_hash"], observer_kind="momentum",
+                          tuning={"gain": [30.0, 30.0, 30.0]}, n_joints=3)
+    with pytest.raises(InputError, match="robot 'ur10e', not 'panda'") as ei:
+        back.check_compatible(robot="panda")
+    assert str(p) in str(ei.value)
+    with pytest.raises(InputError, match="'momentum' observer, not 'ndob'"):
+        back.check_compatible(observer_kind="ndob")
+    with pytest.raises(InputError, match="tuning"):
+        back.check_compatible(observer_kind="momentum", tuning={"gain": [5.0, 5.0, 5.0]})
+    other = model_identity("ur10e", np.arange(84.0) + 1e-9)
+    with pytest.raises(InputError, match="different identified model"):
+        back.check_compatible(parameters_hash=other["parameters_hash"])
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"kind": "something"}))
+    with pytest.raises(InputError, match="not an mbcd thresholds file"):
+        load_thresholds(bad)
+
+
+def test_refuses_run_shorter_than_settling_time():
+    x, t = quiet_run(N=200)  # 0.398 s
+    with pytest.raises(InputError, match="settling time"):
+        StaticThresholds.fit([Run(x, t, source="short.csv")], settling_time=5 * 0.1)
+    StaticThresholds.fit(x, t, settling_time=0.3)
+    with pytest.raises(FitError, match="joint 1 is constant"):
+        StaticThresholds.fit(np.ones((10, 2)), np.arange(10.0))
+    x[5, 1] = np.nan
+    with pytest.raises(InputError, match="row 6, column 'tau_d2'"):
+        StaticThresholds.fit(x, t)
+
+
+def synthetic_motion(N=8000, seed=3):
+    """tau_d whose spread grows with |qd| and near reversal (friction the model lacks)."""
+    rng = np.random.default_rng(seed)
+    t = DT * np.arange(N)
+    qd = np.column_stack([1.2 * np.sin(2 * np.pi * 0.3 * t), 0.6 * np.sin(2 * np.pi * 0.17 * t + 1)])
+    qdd = causal_acceleration(t, qd)
+    tau = (0.8 * np.abs(qd) * rng.uniform(-1, 1, qd.shape) + 1.5 * np.exp(-np.abs(qd) / 0.05)
+           * rng.uniform(-1, 1, qd.shape) + 0.1 * rng.uniform(-1, 1, qd.shape))
+    return Run(tau, t, qd, qdd)
+
+
+def test_time_varying_fit_covers_training_and_is_tighter():
+    run = synthetic_motion()
+    tv = TimeVaryingThresholds.fit([run], margin=0.0)
+    st = StaticThresholds.fit([run], margin=0.0)
+    lo, up = tv.bounds(run.qd, run.qdd)
+    assert np.all(up >= run.tau_d - 1e-9) and np.all(lo <= run.tau_d + 1e-9)
+    width_tv = (up - lo).mean(axis=0)
+    width_st = st.upper - st.lower
+    assert np.all(width_tv < 0.8 * width_st), (width_tv, width_st)
+    # the detector in C++ uses the same bounds: no alarm on training data, margin 0
+    assert not tv.detect(run.tau_d, run.t, qd=run.qd, qdd=run.qdd).detected
+    # a 1.0 N*m step while moving fast is caught by the time-varying bound, not the static one
+    k = int(np.argmax(np.abs(run.qd[:, 1]) * (np.abs(run.qd[:, 0]) > 1.0)))
+    y = run.tau_d.copy() * 0
+    y[k:, 1] = 0.5 * (st.upper[1] + up[k, 1])
+    r_tv = tv.detect(y, run.t, qd=run.qd, qdd=run.qdd)
+    assert r_tv.detected and r_tv.events[0].sample == k
+    # JSON round trip keeps the coefficients
+    back = TimeVaryingThresholds.from_json(tv.to_json())
+    lo2, up2 = back.bounds(run.qd, run.qdd)
+    np.testing.assert_array_equal(up2, up)
+
+
+def test_multi_channel_first_fires():
+    x, t = quiet_run(n=2, scale=(1, 1), offset=(0, 0))
+    slow = StaticThresholds.fit(x, t, margin=0.1)           # tight bounds on a slow estimate
+    fast = StaticThresholds.fit(3 * x, t, margin=0.1)       # wider bounds on a fast estimate
+    k0 = 2000
+    ramp = np.clip((t - t[k0]) / 0.1, 0, None)[:, None] * np.array([[0.0, 5.0]])
+    fast_est = ramp.copy()                                   # the fast observer follows the ramp
+    slow_est = np.zeros_like(ramp)
+    slow_est[k0 + 200:, 1] = 10.0                            # the slow one reacts late
+    r = detect_multi([(slow, slow_est), (fast, fast_est)], t)
+    kf = k0 + int(np.flatnonzero(ramp[k0:, 1] > fast.upper[1])[0])
+    assert r.events[0].channel == 1 and r.events[0].sample == kf
+    assert r.channel_times[0] == pytest.approx(t[k0 + 200]) and r.channel_times[1] == pytest.approx(t[kf])
+
+
+def test_band_pass_matches_scipy_and_removes_slow_motion():
+    sp = pytest.importorskip("scipy.signal")
+    fs = 500.0
+    t = np.arange(5000) / fs
+    x = np.column_stack([np.sin(2 * np.pi * 0.1 * t) * 5, np.sin(2 * np.pi * 8 * t)])
+    y = band_pass(x, t, 3.0, 20.0)
+    f = _core.BiquadFilter.band_pass(3.0, 20.0, fs, 2)
+    b, a = f.coefficients
+    zi = sp.lfilter_zi(b, a)
+    ref = np.column_stack([sp.lfilter(b, a, x[:, j], zi=zi * x[0, j])[0] for j in range(2)])
+    np.testing.assert_allclose(y, ref, atol=1e-10)
+    w, h = sp.freqz(b, a, worN=[np.sqrt(60.0)], fs=fs)
+    assert abs(h[0]) == pytest.approx(1.0, abs=1e-9)          # pre-warped: 0 dB at f0
+    assert np.abs(y[1000:, 0]).max() < 0.2 * 5                 # slow motion mostly removed
+
+
+def test_metrics_delay_false_alarms_missed():
+    x, t = quiet_run(N=20000, n=2, scale=(1, 1), offset=(0, 0))
+    thr = StaticThresholds.fit(x, t, margin=0.1)
+    y = np.zeros_like(x)
+    coll = np.zeros(t.size, bool)
+    coll[5000:5100] = True
+    y[5000 + 7:5100, 0] = 5.0       # detected 7 samples after onset
+    coll[9000:9050] = True          # missed: nothing crosses
+    y[15000:15010, 1] = -5.0        # false alarm
+    r = thr.detect(y, t, rearm=True)
+    ev = evaluate_run(r, t, coll)
+    assert ev["n_collisions"] == 2 and ev["detected"] == 1 and ev["missed"] == 1
+    assert ev["collisions"][0]["delay"] == pytest.approx(7 * DT)
+    assert ev["collisions"][0]["joint_delays"]["1"] == pytest.approx(7 * DT)
+    assert ev["false_alarms"] == 1
+    assert ev["false_alarms_per_hour"] == pytest.approx(3600 / (t[-1] - t[0]))
+    s = summarize([ev, ev])
+    assert s["detection_rate"] == 0.5 and s["median_delay"] == pytest.approx(7 * DT) and s["false_alarms"] == 2
+
+
+def test_detectable_force_simple_map():
+    # contact on a link: tau = J^T F with J^T = [[1, 0, 0], [0, 2, 0]] (m); bounds +-3, +-4 N*m
+    JT = np.array([[1.0, 0, 0], [0, 2.0, 0]])
+    r = detectable_force(JT, np.array([-3.0, -4.0]), np.array([3.0, 4.0]),
+                         directions=np.array([[1, 0, 0], [0, -1, 0], [1, 1, 0], [0, 0, 1]]))
+    np.testing.assert_allclose(r["force"][:3], [3.0, 2.0, 2 * np.sqrt(2)], rtol=1e-12)
+    assert np.isinf(r["force"][3])
