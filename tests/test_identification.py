@@ -239,3 +239,30 @@ def test_real_ur10e_identification_beats_paper():
     assert (rms40 < ref40).all(), (rms40, ref40)
     ols_model, _ = identify(r, log, method="ols", drive_gains=K_TABLE2)
     assert (validate(ols_model, v50).rms < 1.1 * ref50).all()
+
+
+# ---------------------------------------------------------------------------- nonlinear friction
+def test_stribeck_fit_recovers_parameters_and_round_trips(tmp_path):
+    from mbcd.identification.friction import StribeckFriction, dead_band_sign, fit_stribeck, stribeck
+
+    true = np.array([[3.0, 2.0, 3.0, 0.01, 0.08, 0.1], [20.0, 12.5, 16.0, 0.02, 0.05, -0.3]])
+    rng = np.random.default_rng(4)
+    qd = np.column_stack([rng.uniform(-1, 1, 4000) * rng.uniform(0, 1, 4000) ** 2 for _ in range(2)])
+    y = np.column_stack([stribeck(qd[:, j], *true[j]) for j in range(2)])
+    fr = fit_stribeck(qd, y + rng.normal(0, 0.05, y.shape))
+    got = np.column_stack([fr.fv, fr.fc, fr.fs, fr.vs, fr.vst, fr.fo])
+    np.testing.assert_allclose(got[:, :3], true[:, :3], rtol=0.03)
+    np.testing.assert_allclose(got[:, 3:5], true[:, 3:5], rtol=0.15)
+    np.testing.assert_allclose(got[:, 5], true[:, 5], atol=0.03)
+    np.testing.assert_allclose(fr.rms, 0.05, rtol=0.1)
+    # stored in the IdentifiedModel and back, exactly
+    r = ur10e()
+    b = compute_base_parameters(r)
+    pi = r.parameters.vector
+    m = IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, nonlinear_friction=StribeckFriction(
+        *np.vstack([got, np.tile(got[1], (4, 1))]).T))
+    m2 = IdentifiedModel.from_json(m.to_json())
+    assert m2.to_json() == m.to_json()
+    q6 = np.tile(qd[:5, :1], (1, 6))
+    np.testing.assert_array_equal(m2.friction_torque(q6), m.friction_torque(q6))
+    assert dead_band_sign([-0.02, -0.001, 0.0, 0.004, 0.3], 0.005).tolist() == [-1, 0, 0, 0, 1]

@@ -30,7 +30,10 @@ class IdentifiedModel:
     - ``base`` (r,): base parameters; ``base_set``: the :class:`BaseParameters` they refer to;
     - ``drive_gains`` (n,) N*m/A or None; ``friction_sign_velocity`` v_s rad/s;
     - ``std``, ``relative_std`` (r,) of the base parameters (or None);
-    - ``method`` ('ols', 'wls', 'sdp'), ``meta`` (free-form JSON: data, settings...)."""
+    - ``method`` ('ols', 'wls', 'sdp'), ``meta`` (free-form JSON: data, settings...);
+    - ``nonlinear_friction``: optional per-joint Stribeck model
+      (:class:`mbcd.identification.friction.StribeckFriction`) fitted after the linear fit;
+      :meth:`friction_torque` evaluates it (the Robot's dynamics keep the linear F)."""
 
     robot_name: str
     robot_source: str | None
@@ -43,6 +46,7 @@ class IdentifiedModel:
     relative_std: np.ndarray | None = None
     method: str = ""
     meta: dict = field(default_factory=dict)
+    nonlinear_friction: object = None
 
     def __post_init__(self):
         self.standard = np.asarray(self.standard, float).reshape(-1)
@@ -66,6 +70,16 @@ class IdentifiedModel:
         """{'fv', 'fc', 'fo'}: (n,) viscous (N*m*s/rad), Coulomb and offset (N*m) friction."""
         p = self.parameters
         return {"fv": p.viscous.copy(), "fc": p.coulomb.copy(), "fo": p.offset.copy()}
+
+    def friction_torque(self, qd) -> np.ndarray:
+        """F(qd) (N*m) for qd (n,) or (N, n) rad/s: the nonlinear model when present, else the
+        linear eq. 1 friction fv qd + fc tanh(qd / v_s) + fo with this model's v_s."""
+        if self.nonlinear_friction is not None:
+            return self.nonlinear_friction.evaluate(qd)
+        p, qd = self.parameters, np.asarray(qd, float)
+        vs = self.friction_sign_velocity
+        s = np.tanh(qd / vs) if vs > 0 else np.sign(qd)
+        return p.viscous * qd + p.coulomb * s + p.offset
 
     def robot(self, robot=None):
         """A :class:`mbcd.model.Robot` with the identified standard parameters and smooth-sign
@@ -93,19 +107,26 @@ class IdentifiedModel:
                 "friction_sign_velocity": self.friction_sign_velocity,
                 "drive_gains": arr(self.drive_gains), "standard": arr(self.standard),
                 "base": arr(self.base), "std": arr(self.std), "relative_std": fin(self.relative_std),
-                "base_set": self.base_set.to_dict(), "meta": self.meta}
+                "base_set": self.base_set.to_dict(), "meta": self.meta,
+                "nonlinear_friction": None if self.nonlinear_friction is None
+                else self.nonlinear_friction.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict, file=None) -> "IdentifiedModel":
         if d.get("kind") != KIND:
             raise InputError(f"'kind' is {d.get('kind')!r}; expected '{KIND}' (an identified model)", file=file)
         rs = d.get("relative_std")
+        nf = d.get("nonlinear_friction")
+        if nf is not None:
+            from .friction import StribeckFriction
+
+            nf = StribeckFriction.from_dict(nf)
         return cls(robot_name=d["robot_name"], robot_source=d.get("robot_source"),
                    standard=d["standard"], base=d["base"], base_set=BaseParameters.from_dict(d["base_set"]),
                    drive_gains=d.get("drive_gains"), friction_sign_velocity=d.get("friction_sign_velocity", 0.0),
                    std=d.get("std"),
                    relative_std=None if rs is None else [np.inf if x is None else x for x in rs],
-                   method=d.get("method", ""), meta=d.get("meta", {}))
+                   method=d.get("method", ""), meta=d.get("meta", {}), nonlinear_friction=nf)
 
     def to_json(self, path=None, overwrite: bool = False) -> str:
         text = json.dumps(self.to_dict(), indent=1)
