@@ -32,11 +32,14 @@ UR10E_LIMITS = {
     "qdd_max": [2.5, 1.0, 1.0, 1.0, 1.0, 2.5],
     "q_start": [0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0],
 }
-PAYLOAD_KG = 2.805
+PAYLOAD_KG = 5.0
 # Where the payload sits, m in the last joint frame (wrist_3: y is the joint axis, the flange
 # is 0.117 m along it). Off the axes on purpose: a mass on a joint's axis leaves that
 # joint's drive gain unidentifiable by eq. 10.
-PAYLOAD_COM = (0.05, 0.16, 0.04)
+PAYLOAD_COM = (0.1, 0.2, 0.1)
+# Zero-phase filter cut-off for 200 Hz logs: 5 Hz smears the Coulomb step at each
+# velocity reversal of the fast virtual trajectory.
+PROCESSING = {"cutoff": 20.0}
 PAYLOAD_INERTIA = ((0.004, 0.0, 0.0), (0.0, 0.003, 0.0), (0.0, 0.0, 0.004))
 
 
@@ -114,16 +117,29 @@ def run_demo(cfg: DemoConfig, progress=None) -> dict:
     K_true = np.asarray(truth.drive_gains, float)
     runs = []
     for log in (run_unloaded.log, run_loaded.log):
-        pr = process(log.t, log.q, log.qd, log.current)
+        pr = process(log.t, log.q, log.qd, log.current, **PROCESSING)
         runs.append((pr.q, pr.qd, pr.qdd, pr.tau))
     dg = estimate_drive_gains(nominal, base, runs[0], runs[1], PAYLOAD_KG, method="ols")
     summary["drive_gains"] = {"estimated": dg.gains.tolist(), "true": K_true.tolist(),
                               "relative_error": (np.abs(dg.gains - K_true) / K_true).tolist()}
     tick("identification", 0.3)
     models = {}
+    from .errors import FitError
+
+    summary["identification"] = {}
     for method in ("ols", "sdp"):
-        model, fit = identify(nominal, [run_unloaded.log], method=method, drive_gains=dg.gains,
-                              friction_sign_velocity=truth.sign_velocity)
+        attempts = [("full",), ("semi",)] if method == "sdp" else [(None,)]
+        for (consistency,) in attempts:
+            try:
+                kw = {} if consistency is None else {"consistency": consistency}
+                model, fit = identify(nominal, [run_unloaded.log], method=method, drive_gains=dg.gains,
+                                      friction_sign_velocity=truth.sign_velocity, processing=PROCESSING, **kw)
+                summary["identification"][method] = {"consistency": consistency, "status": "ok"}
+                break
+            except FitError as exc:  # reported in the summary, never hidden
+                summary["identification"][method] = {"consistency": consistency, "status": str(exc)}
+        else:
+            continue
         models[method] = model
         model.to_json(out / f"model_{method}.json", overwrite=cfg.overwrite)
         tick("identification", 0.3 + 0.35 * (1 + (method == "sdp")))
@@ -134,15 +150,87 @@ def run_demo(cfg: DemoConfig, progress=None) -> dict:
     noise_torque = np.asarray(summary_noise(run_validation.log, K_true))
     summary["validation"] = {"injected_torque_noise": noise_torque.tolist()}
     for method, model in models.items():
-        res = validate(model, run_validation.log)
+        res = validate(model, run_validation.log, **PROCESSING)
         summary["validation"][method] = res.summary()
         figures[f"validation_{method}"] = res
     timings["validation"] = time.perf_counter() - t0
     tick("validation", 1.0)
 
+    # 4. observers -------------------------------------------------------------------
+    t0 = time.perf_counter()
+    best = models.get("sdp", models["ols"])
+    _observers_and_detection(cfg, best.robot(), nominal, truth, summary, figures, tick)
+    timings["observers+detection"] = time.perf_counter() - t0
+
     summary["timings_s"] = timings
     return {"summary": summary, "figures": figures, "models": models, "truth": truth,
             "runs": {"unloaded": run_unloaded, "loaded": run_loaded, "validation": run_validation}}
+
+
+OBSERVERS = {  # name -> (kind, tuning): the paper's slow and fast NDOB (beta = 5, 30) and others
+    "momentum L=30": ("momentum", {"gain": 30.0}),
+    "ndob beta=5": ("ndob", {"beta": 5.0}),
+    "ndob beta=30": ("ndob", {"beta": 30.0}),
+    "smo": ("smo", {}),
+    "fdyn w=30": ("fdyn", {"cutoff": 30.0}),
+}
+
+
+def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures, tick):
+    from . import sim
+    from .detection import StaticThresholds, evaluate_run
+    from .observers import make_observer
+
+    rate = cfg.detection_rate
+    free = [sim.simulate(nominal, preset="ptp", duration=15.0, rate=rate, seed=cfg.seed + 10 + k,
+                         truth=truth).log for k in range(2)]
+    tick("observers", 0.3)
+    push = sim.Push(t=6.0, link=3, force=80.0, rise=0.2)
+    runs = {"soft push (link 4, 80 N)": sim.simulate(nominal, preset="ptp", duration=10.0, rate=rate,
+                                                      seed=cfg.seed + 20, truth=truth, collisions=[push]).log}
+    for t_hit in (5.0, 5.5, 6.5, 7.0, 4.0):
+        try:
+            runs["hard collision (box, forearm)"] = sim.simulate(
+                nominal, preset="ptp", duration=10.0, rate=rate, seed=cfg.seed + 21, truth=truth,
+                collisions=[sim.HardCollision(t=t_hit, link="forearm_link")]).log
+            break
+        except Exception:  # the forearm may be at rest at that instant: try another time
+            continue
+    tick("observers", 0.6)
+    obs_summary, det = {}, {}
+    est_plot = {}
+    collision_runs = list(runs.items())
+    for i, (name, (kind, tuning)) in enumerate(OBSERVERS.items()):
+        obs = make_observer(kind, model_robot, **tuning)
+        t0 = time.perf_counter()
+        free_est = [obs.run(log) for log in free]
+        per = (time.perf_counter() - t0) / sum(log.n_samples for log in free) * 1e6
+        obs_summary[name] = {"us_per_sample": per,
+                             "max_abs_collision_free": np.max([np.abs(e).max(0) for e in free_est], 0).tolist()}
+        settle = getattr(obs, "time_constant", None)
+        settle = None if settle is None else float(5 * np.max(settle))
+        # global bounds from both collision-free runs
+        thr = StaticThresholds.fit([(e, log.t) for e, log in zip(free_est, free)], margin=0.1,
+                                   settling_time=settle)
+        for rname, log in collision_runs:
+            est = obs.run(log)
+            res = thr.detect(est, log.t, rearm=True)
+            ev = evaluate_run(res, log.t, log.collision)
+            onset = float(log.t[np.flatnonzero(log.collision)[0]]) if log.collision.any() else None
+            first = res.events[0].time if res.events else None
+            d = det.setdefault(f"{rname} / {name}", {"true_onset": onset})
+            d.update({"first_time": None if first is None else float(first),
+                      "delay_ms": None if (first is None or onset is None) else 1e3 * (first - onset),
+                      "false_alarms": int(ev["false_alarms"]), "detected": bool(ev["detected"]),
+                      "first_joint": None if not res.events else int(res.events[0].first_joint) + 1})
+            if rname.startswith("soft") and kind in ("ndob", "momentum"):
+                est_plot[name] = est
+        tick("observers", 0.6 + 0.4 * (i + 1) / len(OBSERVERS))
+    summary["observers"] = obs_summary
+    summary["detection"] = {"collisions": det}
+    push_log = runs["soft push (link 4, 80 N)"]
+    figures["observers"] = (push_log.t, est_plot, push_log.tau_ext)
+    tick("detection", 1.0)
 
 
 def summary_noise(log, drive_gains) -> np.ndarray:
@@ -177,9 +265,12 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
     rep.heading("3. Validation on a different trajectory")
     v = s["validation"]
     n = len(v["injected_torque_noise"])
-    rep.table(["joint", "injected noise σ, N·m", "RMS OLS, N·m", "RMS SDP, N·m"],
-              [[j + 1, v["injected_torque_noise"][j], v["ols"]["rms"][j], v["sdp"]["rms"][j]] for j in range(n)])
-    res = figs["validation_sdp"]
+    ms = [m for m in ("ols", "sdp") if m in v]
+    rep.table(["joint", "injected noise σ, N·m"] + [f"RMS {m.upper()}, N·m" for m in ms],
+              [[j + 1, v["injected_torque_noise"][j]] + [v[m]["rms"][j] for m in ms] for j in range(n)])
+    for m, d in s.get("identification", {}).items():
+        rep.paragraph(f"{m.upper()}: consistency {d['consistency']}, {d['status']}")
+    res = figs.get("validation_sdp", figs["validation_ols"])
     rep.figure(torque_comparison_figure(res.t, res.measured, res.predicted, labels=("measured K·i", "SDP model")),
                "Measured against predicted torque (SDP model), validation trajectory.")
     if "observers" in s:

@@ -48,6 +48,9 @@ def register(app: typer.Typer) -> None:
         t.add_row("drive gains, max relative error", f"{max(s['drive_gains']['relative_error']):.3f}")
         noise = s["validation"]["injected_torque_noise"]
         for m in ("ols", "sdp"):
+            if m not in s["validation"]:
+                t.add_row(f"{m.upper()}", s["identification"][m]["status"])
+                continue
             t.add_row(f"validation RMS {m.upper()}, N·m", " ".join(f"{x:.2f}" for x in s["validation"][m]["rms"]))
         t.add_row("injected torque noise σ, N·m", " ".join(f"{x:.2f}" for x in noise))
         for k, d in s.get("observers", {}).items():
