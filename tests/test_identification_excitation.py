@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mbcd.errors import InputError
-from mbcd.identification.excitation import (ExcitationLimits, FourierTrajectory, criteria, observation_matrix,
-                                            optimize_excitation, sweep)
+from mbcd.identification.excitation import (ExcitationLimits, ExcitationProblem, FourierTrajectory, criteria,
+                                            observation_matrix, optimize_excitation, sweep)
 from mbcd.identification.base_parameters import compute_base_parameters
 from mbcd.robots import ur10e
 
@@ -54,6 +54,54 @@ def test_infeasible_limits_are_named(tmp_path):
         ExcitationLimits(**bad)
     with pytest.raises(InputError, match="joint 3 qdd_max"):
         ExcitationLimits(**dict(LIM, qdd_max=[2.5, 1, 0, 1, 1, 2.5]))
+
+
+@pytest.mark.parametrize("criterion,v_s", [("cond", 0.0), ("cond", 0.05), ("logdet", 0.0)])
+def test_gradient_matches_finite_differences(criterion, v_s):
+    """Exact gradient of log cond / -log det (SVD + batched state derivatives) against
+    central differences of the SVD-based value in every coefficient."""
+    r = ur10e()
+    r.friction_sign_velocity = v_s
+    base = compute_base_parameters(r)
+    p = ExcitationProblem(r, base, ExcitationLimits(**LIM), 2, 6.0, dt=0.2, criterion=criterion)
+    x = np.random.default_rng(3).standard_normal(6 * 4) * 0.3
+    f, g = p.objective(x)
+    assert f == pytest.approx(p.value(x), rel=1e-8)
+    h = 1e-6
+    fd = np.array([(p.value(x + h * e) - p.value(x - h * e)) / (2 * h) for e in np.eye(x.size)])
+    assert np.abs(fd - g).max() <= 1e-4 * np.abs(g).max()
+    # the smooth bound: >= log cond, and its gradient too
+    if criterion == "cond":
+        p.smooth = 4.0
+        fs, gs = p.objective(x)
+        assert fs >= f
+        h2 = 1e-4  # the bound is evaluated from eig(W^T W): larger step against its rounding
+        fd = np.array([(p.objective(x + h2 * e)[0] - p.objective(x - h2 * e)[0]) / (2 * h2) for e in np.eye(x.size)])
+        assert np.abs(fd - gs).max() <= 1e-3 * np.abs(gs).max()
+    # penalty gradient (linear constraints) on an infeasible point
+    P, gP = p.penalty(20 * x)
+    assert P > 0
+    fd = np.array([(p.penalty(20 * x + h * e)[0] - p.penalty(20 * x - h * e)[0]) / (2 * h) for e in np.eye(x.size)])
+    np.testing.assert_allclose(gP, fd, rtol=1e-4, atol=1e-6 * np.abs(gP).max())
+
+
+def test_optimiser_improves_cond_and_meets_limits_at_1khz():
+    r = ur10e()
+    base = compute_base_parameters(r)
+    lim = ExcitationLimits(**LIM)
+    res = optimize_excitation(r, lim, 3, 8.0, time_limit=6.0, base=base, max_starts=1, seed=1,
+                              stages=((4.0, 1e2, 150), (None, 1e4, 100)))
+    assert res.limits_ok and res.trajectory.limit_violations(lim, rate=1000.0) == []
+    assert np.isfinite(res.initial_cond) and res.cond < 0.2 * res.initial_cond
+    # the reported value is the module's criterion on its grid, with the robot's own (exact) sgn
+    assert r.friction_sign_velocity == 0.0
+    assert res.cond == pytest.approx(criteria(observation_matrix(r, base, res.trajectory))["cond"], rel=1e-12)
+    # it uses the limits: some limit is active at 1 kHz (scaled to touch it), within 1e-6
+    _, q, qd, qdd = res.trajectory.sample(1000.0)
+    slack = np.concatenate([(lim.q_max - q.max(0)) / (lim.q_max - lim.q_min), (q.min(0) - lim.q_min) /
+                            (lim.q_max - lim.q_min), 1 - np.abs(qd).max(0) / lim.qd_max,
+                            1 - np.abs(qdd).max(0) / lim.qdd_max])
+    assert slack.min() >= -1e-9 and slack.min() < 1e-3
 
 
 def test_optimiser_meets_limits_and_exports(tmp_path):

@@ -13,16 +13,18 @@ the largest scale of a given (a, b) that keeps every limit is found exactly.
 
 Optimisation: minimise cond(W_b) (the paper's criterion) or -log det(W_b^T W_b)
 (D-optimality) of the base regressor (eq. 5) stacked over an optimisation grid
-(``optimization_dt``, 0.25 s, during the search; the reported value uses ``criterion_dt``,
-0.1 s). The limits are enforced by scaling: the candidate
-(a, b) is multiplied by the largest factor <= 1 that satisfies every position, velocity
-and acceleration limit on the constraint grid (``constraint_dt``); the result is checked
-on a 1 kHz grid and scaled again if needed, so it meets every limit at 1 kHz. The search
-is L-BFGS-B with finite-difference gradients (the regressor is evaluated in batch by the
-C++ core) from several random starts within a time budget.
+(``optimization_dt``, 0.25 s; the reported value uses ``observation_matrix``/``criteria`` on
+``criterion_dt``, 0.1 s). Because q - q_start, qd, qdd are linear in x = (a, b), the limits
+are linear inequalities in x on a grid, and dW_b/dx follows exactly from a few batched
+regressor calls (see :class:`ExcitationProblem`). The search is L-BFGS-B with these exact
+gradients on the criterion (a smooth bound of log cond, then log cond itself) plus a
+growing quadratic penalty on the limit violations (``constraint_dt``, 0.05 s); each local
+solution is scaled by the largest factor <= 1 that meets every limit on a 1 kHz grid, so
+the result meets every limit at 1 kHz. Random starts repeat while time remains.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from dataclasses import dataclass, field
@@ -294,6 +296,7 @@ class ExcitationResult:
     violations: list
     starts: int
     evaluations: int
+    initial_cond: float = float("nan")  # cond(W_b) of the (scaled) first start, same grid
 
     def summary(self) -> dict:
         return {"cond": self.cond, "logdet": self.logdet, "seconds": self.seconds,
@@ -304,16 +307,233 @@ class _Budget(Exception):
     pass
 
 
+@contextlib.contextmanager
+def _single_thread_blas():
+    """Run OpenBLAS on one thread inside the block (the optimiser's matrices are small: on a
+    busy 2-core machine a multithreaded 1800 x 58 SVD is ~100x slower than a serial one).
+    Only affects speed; a no-op where OpenBLAS' thread setter cannot be found."""
+    setters = []
+    try:
+        import ctypes
+
+        with open("/proc/self/maps") as f:
+            libs = sorted({ln.split()[-1] for ln in f if len(ln.split()) >= 6 and "openblas" in ln.split()[-1]})
+        for path in libs:
+            lib = ctypes.CDLL(path)
+            for pre in ("scipy_", ""):
+                for suf in ("64_", ""):
+                    get = getattr(lib, f"{pre}openblas_get_num_threads{suf}", None)
+                    put = getattr(lib, f"{pre}openblas_set_num_threads{suf}", None)
+                    if get is not None and put is not None:
+                        setters.append((put, int(get())))
+                        put(1)
+    except (OSError, AttributeError, ValueError):
+        pass
+    try:
+        yield
+    finally:
+        for put, k in setters:
+            put(k)
+
+
+class ExcitationProblem:
+    """The optimisation problem of section 2.1 in the free coefficients x (n * 2N,), laid
+    out joint by joint (``x.reshape(n, 2N)`` = :attr:`FourierTrajectory.x`).
+
+    - :meth:`objective` gives log cond(W_b) (``'cond'``) or -log det(W_b^T W_b)
+      (``'logdet'``) on the grid ``t = 0, dt, .., T - dt`` and its exact gradient. As
+      q, qd, qdd are linear in x (eq. 4, polynomial fixed by the boundary conditions),
+      dW_b/dx follows from dW_b/d(q, qd, qdd) chained through the bases; the state
+      derivatives come from batched regressor calls: central differences in q (error
+      O(h^2)), central differences in qd (exact: the rigid-body part is quadratic in qd,
+      viscous friction linear; the Coulomb column sgn(qd) has derivative 0, or that of
+      tanh(qd/v_s) when the robot smooths it), a one-sided difference in qdd (exact: linear).
+      With W_b = U S V^T, d sigma_i = u_i^T dW_b v_i.
+    - :meth:`penalty` is sum of squared relative limit violations (position over the range
+      q_max - q_min, velocity over qd_max, acceleration over qdd_max) on the constraint grid
+      ``0, dt_c, .., T``, with its gradient; the limits are linear in x.
+    - :meth:`max_scale` is the largest factor s with s x within every limit on a grid.
+    """
+
+    def __init__(self, robot, base: BaseParameters, limits: ExcitationLimits, harmonics: int, period: float,
+                 *, dt: float = 0.1, constraint_dt: float = 0.05, criterion: str = "cond", h_q: float = 1e-6,
+                 h_qd: float = 1e-2, h_qdd: float = 1.0):
+        if criterion not in ("cond", "logdet"):
+            raise ValueError(f"criterion is {criterion!r}; expected 'cond' or 'logdet'")
+        self.robot, self.base, self.limits, self.criterion = robot, base, limits, criterion
+        self.n, self.N, self.T = robot.n_joints, int(harmonics), float(period)
+        self.h_q, self.h_qd, self.h_qdd = h_q, h_qd, h_qdd
+        to = np.arange(0.0, self.T - 1e-9, dt)
+        self.Oq, self.Od, self.Odd = trajectory_basis(to, self.N, self.T)
+        tc = np.arange(0.0, self.T + 1e-12, constraint_dt)
+        self.Cq, self.Cd, self.Cdd = trajectory_basis(tc, self.N, self.T)
+        self.up = limits.q_max - limits.q_start
+        self.lo = limits.q_start - limits.q_min
+        self.rng_q = limits.q_max - limits.q_min
+        # Coulomb columns in the base set and their joints (its regressor entry is sgn(qd_j) in row j)
+        from ..model.parameters import INDEX, PARAMETERS_PER_JOINT
+
+        bi = base.base_indices
+        self._fc_std = bi[bi % PARAMETERS_PER_JOINT == INDEX["fc"]]  # standard indices of base fc
+        self._fc_joint = self._fc_std // PARAMETERS_PER_JOINT
+        self.evaluations = 0
+        #: None: exact log cond; p > 0: the smooth bound of :meth:`objective` (criterion 'cond')
+        self.smooth: float | None = None
+
+    def X(self, x) -> np.ndarray:
+        """(2N, n) coefficient matrix (column j = [a_j, b_j]) from the flat x."""
+        return np.asarray(x, float).reshape(self.n, 2 * self.N).T
+
+    def states(self, X):
+        return self.limits.q_start + self.Oq @ X, self.Od @ X, self.Odd @ X
+
+    def _W(self, q, qd, qdd):
+        M = q.shape[0]
+        return self.base.regressor(self.robot.regressor(q, qd, qdd)).reshape(M, self.n, -1)
+
+    def value(self, x) -> float:
+        q, qd, qdd = self.states(self.X(x))
+        W = self._W(q, qd, qdd).reshape(q.shape[0] * self.n, -1)
+        s = np.linalg.svd(W, compute_uv=False)
+        if s[-1] <= 0:
+            return float("inf")
+        return float(np.log(s[0] / s[-1])) if self.criterion == "cond" else float(-2 * np.sum(np.log(s)))
+
+    def objective(self, x):
+        """(f, df/dx): f = log cond(W_b) or -log det(W_b^T W_b) (see class docstring)."""
+        self.evaluations += 1
+        n = self.n
+        X = self.X(x)
+        q, qd, qdd = self.states(X)
+        M = q.shape[0]
+        W3 = self._W(q, qd, qdd)
+        W = W3.reshape(M * n, -1)
+        lam, V = np.linalg.eigh(W.T @ W)  # lam = sigma^2 ascending, V right singular vectors
+        if lam[0] <= 0:
+            return float("inf"), np.zeros_like(np.asarray(x, float))
+        # d lam_i = 2 (W v_i)^T dW v_i  (= 2 sigma_i u_i^T dW v_i); G = df/dW
+        if self.criterion == "cond" and self.smooth:
+            # f = (1/2p) [log sum lam^p + log sum lam^-p] >= log cond (p = 1: tr(A) tr(A^-1))
+            p, L = self.smooth, np.log(lam)
+            a = np.exp(p * (L - L[-1]))
+            b = np.exp(-p * (L - L[0]))
+            f = float(0.5 * (L[-1] - L[0] + (np.log(a.sum()) + np.log(b.sum())) / p))
+            G = (W @ (V * ((a / a.sum() - b / b.sum()) / lam))) @ V.T
+        elif self.criterion == "cond":
+            f = float(0.5 * np.log(lam[-1] / lam[0]))
+            G = np.outer(W @ V[:, -1], V[:, -1]) / lam[-1] - np.outer(W @ V[:, 0], V[:, 0]) / lam[0]
+        else:
+            f = float(-np.sum(np.log(lam)))
+            G = -2 * (W @ (V / lam)) @ V.T
+        G3 = G.reshape(M, n, -1)
+        E = np.eye(n)
+        hq, hd, ha = self.h_q, self.h_qd, self.h_qdd
+        # one batched regressor call: q +- h e_j, qd +- h e_j, qdd + h e_j  (5n blocks of M)
+        Q = np.concatenate([q + hq * E[j] for j in range(n)] + [q - hq * E[j] for j in range(n)]
+                           + [q] * (3 * n))
+        Qd = np.concatenate([qd] * (2 * n) + [qd + hd * E[j] for j in range(n)]
+                            + [qd - hd * E[j] for j in range(n)] + [qd] * n)
+        Qdd = np.concatenate([qdd] * (4 * n) + [qdd + ha * E[j] for j in range(n)])
+        # contract with G on the full standard columns (zero off the base set: no column copy)
+        Gf = np.zeros((M, n, self.base.n_standard))
+        Gf[:, :, self.base.base_indices] = G3
+        Gc = Gf[:, :, self._fc_std].copy()
+        Gf[:, :, self._fc_std] = 0.0  # sgn(qd) columns: handled analytically below
+        Yp = self.robot.regressor(Q, Qd, Qdd).reshape(5 * n, M, n, -1)
+        S = np.einsum("jkic,kic->jk", Yp, Gf)  # (5n, M): <G, Y(perturbed state)> per sample
+        S0 = np.einsum("kic,kic->k", Gf, self.robot.regressor(q, qd, qdd).reshape(M, n, -1))
+        gq = ((S[:n] - S[n:2 * n]) / (2 * hq)).T
+        gd = ((S[2 * n:3 * n] - S[3 * n:4 * n]) / (2 * hd)).T
+        ga = ((S[4 * n:] - S0[None]) / ha).T
+        vs = float(getattr(self.robot, "friction_sign_velocity", 0.0) or 0.0)
+        if vs > 0 and self._fc_std.size:  # d tanh(qd_j / v_s) / d qd_j in row j (0 a.e. for sgn)
+            j = self._fc_joint
+            gd[:, j] += Gc[:, j, np.arange(j.size)] * (1 - np.tanh(qd[:, j] / vs) ** 2) / vs
+        gX = self.Oq.T @ gq + self.Od.T @ gd + self.Odd.T @ ga  # (2N, n)
+        return f, gX.T.reshape(-1)
+
+    def _violations(self, X):
+        lim = self.limits
+        dq = self.Cq @ X
+        vd = self.Cd @ X
+        va = self.Cdd @ X
+        return ((dq - self.up) / self.rng_q, (-dq - self.lo) / self.rng_q,
+                (np.abs(vd) - lim.qd_max) / lim.qd_max, (np.abs(va) - lim.qdd_max) / lim.qdd_max, vd, va)
+
+    def penalty(self, x):
+        """(P, dP/dx), P = sum of squared relative violations on the constraint grid."""
+        X = self.X(x)
+        lim = self.limits
+        a, b, c, d, vd, va = self._violations(X)
+        a, b, c, d = (np.maximum(v, 0.0) for v in (a, b, c, d))
+        P = float(np.sum(a * a) + np.sum(b * b) + np.sum(c * c) + np.sum(d * d))
+        gX = (self.Cq.T @ (2 * (a - b) / self.rng_q) + self.Cd.T @ (2 * c * np.sign(vd) / lim.qd_max)
+              + self.Cdd.T @ (2 * d * np.sign(va) / lim.qdd_max))
+        return P, gX.T.reshape(-1)
+
+    def max_scale(self, X, bases=None) -> float:
+        """Largest s > 0 with s X within every limit on the grid of ``bases`` (default: the
+        constraint grid)."""
+        bq, bd, bdd = bases if bases is not None else (self.Cq, self.Cd, self.Cdd)
+        lim = self.limits
+        dq = bq @ X
+        with np.errstate(divide="ignore"):
+            sq = np.min(np.where(dq > 0, self.up / np.where(dq > 0, dq, 1),
+                                 np.where(dq < 0, self.lo / np.where(dq < 0, -dq, 1), np.inf)))
+            sd = np.min(lim.qd_max / np.max(np.abs(bd @ X), axis=0))
+            sdd = np.min(lim.qdd_max / np.max(np.abs(bdd @ X), axis=0))
+        return float(min(sq, sd, sdd))
+
+
+#: default search stages (smoothing p of the cond bound or None for exact, penalty mu, L-BFGS iterations)
+STAGES = ((4.0, 1e2, 500), (16.0, 1e4, 500), (None, 1e5, 300))
+
+
+@contextlib.contextmanager
+def _sign_velocity(robot, v_s):
+    """Temporarily smooth sgn(qd) as tanh(qd / v_s) in the robot's friction columns."""
+    old = robot.friction_sign_velocity
+    if v_s is not None and v_s > old:
+        robot.friction_sign_velocity = v_s
+    try:
+        yield
+    finally:
+        robot.friction_sign_velocity = old
+
+
 def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period: float, *,
                         criterion: str = "cond", time_limit: float = 60.0, seed: int = 0,
-                        criterion_dt: float = 0.1, optimization_dt: float = 0.25, constraint_dt: float = 0.01,
-                        base: BaseParameters | None = None, max_starts: int = 50,
-                        initial: FourierTrajectory | None = None, progress=None) -> ExcitationResult:
+                        criterion_dt: float = 0.1, optimization_dt: float = 0.25,
+                        constraint_dt: float = 0.05, base: BaseParameters | None = None, max_starts: int = 50,
+                        initial: FourierTrajectory | None = None, progress=None,
+                        stages=STAGES, search_sign_velocity: float | None = 0.02) -> ExcitationResult:
     """Optimise the eq. 4 coefficients for cond(W_b) (``criterion='cond'``) or
     -log det(W_b^T W_b) (``'logdet'``) under ``limits``, within ``time_limit`` s of wall time.
 
-    ``progress(fraction, best)`` is called after each start. The returned trajectory meets
-    every limit on a 1 kHz grid (it is scaled down if the constraint grid missed a peak)."""
+    Method: from random starts (amplitudes ~ 1/k, scaled into the limits; ``initial`` as the
+    first start if given), L-BFGS-B with exact gradients (:class:`ExcitationProblem`) on the
+    criterion on the ``optimization_dt`` grid plus ``mu`` times the squared relative limit
+    violations on the ``constraint_dt`` grid, through ``stages`` of (p, mu, iterations): for
+    'cond', p > 0 minimises the smooth upper bound (1/2p) log(sum s^2p sum s^-2p) of
+    log cond (p = None: log cond itself), with growing p and mu. During the search the
+    Coulomb column sgn(qd) is smoothed as tanh(qd / ``search_sign_velocity``) (rad/s; None:
+    as the robot has it), which removes the jumps of the criterion when a sample's velocity
+    changes sign; the reported cond(W_b) uses the robot's own friction model on the
+    ``criterion_dt`` grid (``observation_matrix``/``criteria``). Each local solution is scaled
+    by the largest factor <= 1 that meets every limit on a 1 kHz grid and the best over all
+    starts is returned, so the result always meets every limit at 1 kHz (never clipped).
+    Starts continue while time remains (``max_starts`` at most).
+
+    ``progress(fraction, best_cond)`` is called after each stage (best so far, criterion grid)."""
+    with _single_thread_blas():
+        return _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit, seed, criterion_dt,
+                                    optimization_dt, constraint_dt, base, max_starts, initial, progress,
+                                    stages, search_sign_velocity)
+
+
+def _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit, seed, criterion_dt,
+                         optimization_dt, constraint_dt, base, max_starts, initial, progress, stages,
+                         search_sign_velocity):
     import scipy.optimize
 
     if criterion not in ("cond", "logdet"):
@@ -324,82 +544,76 @@ def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period:
     if base is None:
         base = compute_base_parameters(robot)
     N, T = int(harmonics), float(period)
-    tc = np.arange(0.0, T + 1e-12, constraint_dt)
-    Cq, Cd, Cdd = trajectory_basis(tc, N, T)
-    to = np.arange(0.0, T - 1e-9, optimization_dt)
-    Oq, Od, Odd = trajectory_basis(to, N, T)
-    up = limits.q_max - limits.q_start
-    lo = limits.q_start - limits.q_min
+    prob = ExcitationProblem(robot, base, limits, N, T, dt=optimization_dt or criterion_dt,
+                             constraint_dt=constraint_dt, criterion=criterion)
+    tk = np.linspace(0.0, T, int(round(T * CHECK_RATE)) + 1)
+    K = trajectory_basis(tk, N, T)
     rng = np.random.default_rng(seed)
-    nev = [0]
-    best = {"f": np.inf, "X": None}
+    meta = {"criterion": criterion, "robot": robot.name, "criterion_dt": criterion_dt}
+    best = {"key": np.inf, "traj": None, "c": None}
+    first = []
 
-    def max_scale(X, bq, bd, bdd):
-        dq = bq @ X
-        with np.errstate(divide="ignore"):
-            sq = np.min(np.where(dq > 0, up / np.where(dq > 0, dq, 1), np.where(dq < 0, lo / np.where(dq < 0, -dq, 1), np.inf)))
-            sd = np.min(limits.qd_max / np.max(np.abs(bd @ X), axis=0))
-            sdd = np.min(limits.qdd_max / np.max(np.abs(bdd @ X), axis=0))
-        return min(sq, sd, sdd)
+    def consider(x):
+        """Scale x into the limits at 1 kHz and keep it if it is the best so far."""
+        X = prob.X(x)
+        X = X * min(1.0, prob.max_scale(X, K) * (1 - 1e-9))
+        tr = FourierTrajectory(a=X[:N].T, b=X[N:].T, period=T, q_start=limits.q_start, meta=dict(meta))
+        c = criteria(observation_matrix(robot, base, tr, criterion_dt))
+        key = c["cond"] if criterion == "cond" else -c["logdet"]
+        if not first:
+            first.append(c["cond"])
+        if key < best["key"]:
+            best.update(key=key, traj=tr, c=c)
 
-    def value(X):
-        q = limits.q_start + Oq @ X
-        Wb = base.regressor(robot.regressor(q, Od @ X, Odd @ X))
-        lam = np.linalg.eigvalsh(Wb.T @ Wb)  # squared singular values (58 x 58: fast)
-        lam = np.maximum(lam, 1e-300)
-        if criterion == "cond":
-            return float(0.5 * np.log(lam[-1] / lam[0]))
-        return float(-np.sum(np.log(lam)))
+    state = {"mu": 1.0, "x": None}
+    deadline = t0 + time_limit - min(0.5, 0.02 * time_limit)  # reserve for the final 1 kHz scaling
 
-    def feasible(x):
-        X = x.reshape(n, 2 * N).T
-        s = max_scale(X, Cq, Cd, Cdd)
-        return X * min(1.0, 0.999 * s)
-
-    def f(x):
-        if time.perf_counter() - t0 > time_limit:
+    def fun(x):
+        if time.perf_counter() > deadline:
             raise _Budget
-        nev[0] += 1
-        X = feasible(x)
-        v = value(X)
-        if v < best["f"]:
-            best["f"], best["X"] = v, X.copy()
-        return v
+        f, g = prob.objective(x)
+        P, gP = prob.penalty(x)
+        state["x"] = x
+        return f + state["mu"] * P, g + state["mu"] * gP
 
     k = np.arange(1, N + 1)
+    amp = np.concatenate([1.0 / k, 1.0 / k])
     starts = 0
-    while starts < max_starts and time.perf_counter() - t0 < time_limit:
+    while starts < max_starts and time.perf_counter() < deadline:
         if starts == 0 and initial is not None:
-            x0 = initial.x.reshape(-1)
+            x = np.asarray(initial.x, float).reshape(-1)
         else:
-            amp = np.concatenate([1.0 / k, 1.0 / k])
-            x0 = (rng.standard_normal((n, 2 * N)) * amp).reshape(-1)
-            x0 = feasible(x0).T.reshape(-1)
+            x = (rng.standard_normal((n, 2 * N)) * amp).reshape(-1)
+        X = prob.X(x)
+        x = (X * prob.max_scale(X, K)).T.reshape(-1)
         starts += 1
-        try:
-            scipy.optimize.minimize(f, x0, method="L-BFGS-B",
-                                    options={"maxiter": 10_000, "eps": 1e-7, "maxfun": 10**7})
-        except _Budget:
-            break
-        if progress is not None:
-            progress(min(1.0, (time.perf_counter() - t0) / time_limit), best["f"])
-    if best["X"] is None:
+        consider(x)
+        for p, mu, iters in stages:
+            prob.smooth = p if criterion == "cond" else None
+            state["mu"], state["x"] = mu, None
+            stop = False
+            try:
+                with _sign_velocity(robot, search_sign_velocity):
+                    r = scipy.optimize.minimize(fun, x, jac=True, method="L-BFGS-B",
+                                                options={"maxiter": int(iters), "maxcor": 20})
+                x = r.x
+            except _Budget:
+                stop = True
+                if state["x"] is not None:
+                    x = state["x"]
+            if progress is not None:
+                consider(x)
+                progress(min(1.0, (time.perf_counter() - t0) / time_limit), best["c"]["cond"])
+            if stop:
+                break
+        consider(x)
+    if best["traj"] is None:
         raise InputError(f"no trajectory evaluated within the time limit of {time_limit} s")
-    X = best["X"]
-    # verify on 1 kHz and scale down if the constraint grid missed a peak
-    tk = np.linspace(0.0, T, int(round(T * CHECK_RATE)) + 1)
-    Kq, Kd, Kdd = trajectory_basis(tk, N, T)
-    s = max_scale(X, Kq, Kd, Kdd)
-    if s < 1.0:
-        X = X * s * (1 - 1e-9)
-    traj = FourierTrajectory(a=X[:N].T, b=X[N:].T, period=T, q_start=limits.q_start,
-                             meta={"criterion": criterion, "robot": robot.name, "criterion_dt": criterion_dt})
-    Wb = observation_matrix(robot, base, traj, criterion_dt)
-    c = criteria(Wb)
+    traj, c = best["traj"], best["c"]
     viol = traj.limit_violations(limits)
     return ExcitationResult(trajectory=traj, cond=c["cond"], logdet=c["logdet"],
                             seconds=time.perf_counter() - t0, limits_ok=not viol, violations=viol,
-                            starts=starts, evaluations=nev[0])
+                            starts=starts, evaluations=prob.evaluations, initial_cond=first[0])
 
 
 # ---------------------------------------------------------------------------- sweep
