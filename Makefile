@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.deps-stamp
 
-.PHONY: all demo test build ctest pytest bench clean
+.PHONY: all demo test test-all build ctest pytest bench clean
 
 all: build
 
@@ -44,6 +44,9 @@ demo: build
 
 bench: build
 	$(PY) benchmarks/dynamics.py --json benchmarks/results/dynamics.json
+	$(PY) benchmarks/observers.py --json benchmarks/results/observers.json
+	$(PY) benchmarks/sim.py --json benchmarks/results/sim.json
+	$(PY) benchmarks/excitation.py
 
 clean:
 	rm -rf build
