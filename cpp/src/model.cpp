@@ -13,7 +13,7 @@ namespace detail {
 DataImpl::DataImpl(const ModelImpl& m)
     : pin(m.pin),
       zeros(Vector::Zero(m.pin.nv)),
-      tmp_a(m.pin.nv), tmp_b(m.pin.nv), tmp_c(m.pin.nv), q_shift(m.pin.nq),
+      tmp_a(m.pin.nv), tmp_b(m.pin.nv), tau_friction(m.pin.nv), q_shift(m.pin.nq),
       momentum_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()),
       gravity_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()),
       axes_world(static_cast<std::size_t>(m.pin.nv), pinocchio::Motion::Zero()) {}
@@ -93,11 +93,9 @@ Vector Model::standard_parameters() const {
   const auto& m = impl_->pin;
   Vector pi(kParametersPerJoint * m.nv);
   for (int j = 0; j < m.nv; ++j) {
-    const auto dyn = m.inertias[j + 1].toDynamicParameters();  // [m, h, Ixx Ixy Iyy Ixz Iyz Izz] at frame origin
+    const auto dyn = m.inertias[j + 1].toDynamicParameters();
     auto b = pi.segment<kParametersPerJoint>(kParametersPerJoint * j);
-    b[kIxx] = dyn[4]; b[kIxy] = dyn[5]; b[kIxz] = dyn[7];
-    b[kIyy] = dyn[6]; b[kIyz] = dyn[8]; b[kIzz] = dyn[9];
-    b[kHx] = dyn[1]; b[kHy] = dyn[2]; b[kHz] = dyn[3]; b[kMass] = dyn[0];
+    for (int k = 0; k < 10; ++k) b[k] = dyn[detail::kFromPinocchio[k]];
     b[kRotorInertia] = m.armature[j];
     b[kViscous] = impl_->fv[j]; b[kCoulomb] = impl_->fc[j]; b[kOffset] = impl_->fo[j];
   }
@@ -124,7 +122,7 @@ void Model::set_standard_parameters(const ConstVectorRef& pi) {
                                   "' has zero mass but a non-zero first moment h; no rigid body has that");
     }
     Eigen::Matrix<double, 10, 1> dyn;
-    dyn << mass, b[kHx], b[kHy], b[kHz], b[kIxx], b[kIxy], b[kIyy], b[kIxz], b[kIyz], b[kIzz];
+    for (int k = 0; k < 10; ++k) dyn[detail::kFromPinocchio[k]] = b[k];
     if (std::abs(mass) < 1e-12) {
       // Massless link: Pinocchio stores the lever h/m, so build it directly about the origin.
       pinocchio::Symmetric3 I(b[kIxx], b[kIxy], b[kIyy], b[kIxz], b[kIyz], b[kIzz]);

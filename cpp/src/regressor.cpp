@@ -20,9 +20,7 @@ void regressor(const Model& model, Data& data, const ConstVectorRef& q, const Co
   const auto& m = mi.pin;
   auto& d = data.impl();
   pinocchio::forwardKinematics(m, d.pin, q, qd, qdd);
-  // Pinocchio's body regressor columns: [m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz] (frame origin).
-  // eq. 3 order: [Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m | J fv fc fo].
-  static constexpr int kFromPinocchio[10] = {4, 5, 7, 6, 8, 9, 1, 2, 3, 0};
+  // Body regressor columns are in Pinocchio's parameter order (detail::kFromPinocchio maps them).
   const int n = m.nv;
   Y.setZero();
   // Joint axes in the world frame: S_i^w = oMi[i] S_i.
@@ -38,7 +36,7 @@ void regressor(const Model& model, Data& data, const ConstVectorRef& q, const Co
     for (int i = 0; i <= j; ++i) {
       const Eigen::Matrix<double, 6, 1> s = d.pin.oMi[j + 1].actInv(d.axes_world[i]).toVector();
       const Eigen::Matrix<double, 1, 10> row = s.transpose() * A;
-      for (int k = 0; k < 10; ++k) Y(i, c + k) = row[kFromPinocchio[k]];
+      for (int k = 0; k < 10; ++k) Y(i, c + k) = row[detail::kFromPinocchio[k]];
     }
     Y(j, c + kRotorInertia) = qdd[j];
     Y(j, c + kViscous) = qd[j];

@@ -19,10 +19,8 @@ void inverse_dynamics(const Model& model, Data& data, const ConstVectorRef& q, c
   auto& d = data.impl();
   // Pinocchio's rnea includes armature * qdd, i.e. the reflected rotor inertia J.
   tau = pinocchio::rnea(model.impl().pin, d.pin, q, qd, qdd);
-  for (Eigen::Index i = 0; i < qd.size(); ++i) {
-    const auto& m = model.impl();
-    tau[i] += m.fv[i] * qd[i] + m.fc[i] * detail::friction_sign(qd[i], m.sign_velocity) + m.fo[i];
-  }
+  friction(model, qd, d.tau_friction);
+  tau += d.tau_friction;
 }
 
 void coriolis(const Model& model, Data& data, const ConstVectorRef& q, const ConstVectorRef& qd,

@@ -28,12 +28,18 @@ struct DataImpl {
   explicit DataImpl(const ModelImpl& m);
   pinocchio::Data pin;
   Vector zeros;       // n zeros
-  Vector tmp_a, tmp_b, tmp_c;
+  Vector tmp_a, tmp_b;  // eq. 37 differences
+  Vector tau_friction;  // F(qd) inside inverse_dynamics
   Vector q_shift;
   pinocchio::container::aligned_vector<pinocchio::Force> momentum_sum;   // subtree sum of I v, per body
   pinocchio::container::aligned_vector<pinocchio::Force> gravity_sum;    // subtree sum of gravity wrenches
   pinocchio::container::aligned_vector<pinocchio::Motion> axes_world;    // S_i in the world frame
 };
+
+/// Pinocchio orders a body's dynamic parameters [m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]
+/// (inertia about the joint frame origin); entry k of eq. 3's rigid-body block
+/// [Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m] is Pinocchio's entry kFromPinocchio[k].
+inline constexpr int kFromPinocchio[10] = {4, 5, 7, 6, 8, 9, 1, 2, 3, 0};
 
 /// Validates a parsed model (serial chain of revolute joints) and wraps it;
 /// `source` names the file in error messages.

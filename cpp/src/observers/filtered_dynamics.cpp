@@ -28,8 +28,7 @@ FilteredDynamicsObserver::FilteredDynamicsObserver(const Model& model, Config co
   band_ = cfg_.lower_cutoff.size() > 0;
   if (band_) check_positive(cfg_.lower_cutoff, n_, "lower_cutoff");
   set_coriolis(cfg_.coriolis, cfg_.fd_step);
-  for (Vector* v : {&k1_, &k2_, &omega_, &hk1_, &hk2_, &y1_, &x1_, &y2_, &x2_, &hy_, &hx_, &p_, &ctqd_, &g_, &f_,
-                    &x_}) {
+  for (Vector* v : {&k1_, &k2_, &omega_, &hk1_, &hk2_, &y1_, &x1_, &y2_, &x2_, &hy_, &hx_, &x_}) {
     *v = Vector::Zero(n_);
   }
 }
@@ -51,9 +50,8 @@ void FilteredDynamicsObserver::coefficients(double dt) noexcept {
 
 void FilteredDynamicsObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                      const ConstVectorRef& tau) noexcept {
-  momentum_terms(q, qd, p_, ctqd_, g_);
-  friction(model_, qd, f_);
-  x_ = f_ + g_ - ctqd_ - tau;  // input of F in eq. 35
+  momentum_input(q, qd, tau, in_);
+  x_ = -in_.u;  // input of F in eq. 35: F + g - C^T qd - tau
 }
 
 void FilteredDynamicsObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
@@ -62,10 +60,10 @@ void FilteredDynamicsObserver::initialize(const ConstVectorRef& q, const ConstVe
   coef_dt_ = -1.0;
   x1_ = x_;
   y1_.setZero();
-  x2_ = p_;
+  x2_ = in_.p;
   // The realised cut-off W depends on dt (prewarping), unknown at the first call:
   // keep y2 + W p = 0 by storing -p and scaling by W in update().
-  y2_ = -p_;  // in units of W: y2_true = W * y2_
+  y2_ = -in_.p;  // in units of W: y2_true = W * y2_
   hx_.setZero();
   hy_.setZero();
   first_ = true;
@@ -79,10 +77,10 @@ void FilteredDynamicsObserver::update(const ConstVectorRef& q, const ConstVector
     const double W = omega_[i];
     if (first_) y2_[i] *= W;
     y1_[i] = k1_[i] * y1_[i] + k2_[i] * (x_[i] + x1_[i]);
-    y2_[i] = k1_[i] * y2_[i] - W * k2_[i] * (p_[i] + x2_[i]);
+    y2_[i] = k1_[i] * y2_[i] - W * k2_[i] * (in_.p[i] + x2_[i]);
     x1_[i] = x_[i];
-    x2_[i] = p_[i];
-    double r = y1_[i] + y2_[i] + W * p_[i];
+    x2_[i] = in_.p[i];
+    double r = y1_[i] + y2_[i] + W * in_.p[i];
     if (band_) {
       hy_[i] = hk1_[i] * hy_[i] + hk2_[i] * (r - hx_[i]);
       hx_[i] = r;

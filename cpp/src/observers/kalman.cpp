@@ -111,15 +111,13 @@ KalmanDisturbanceObserver::KalmanDisturbanceObserver(const Model& model, Config 
   tmp_nn_ = Matrix::Zero(n, n);
   x_ = Vector::Zero(N);
   xw_ = Vector::Zero(N);
-  for (Vector* v : {&nu_, &ubar_, &p_, &ctqd_, &g_, &f_, &u_, &u_prev_}) *v = Vector::Zero(n);
+  for (Vector* v : {&nu_, &ubar_, &u_prev_}) *v = Vector::Zero(n);
 }
 
 void KalmanDisturbanceObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                       const ConstVectorRef& tau) noexcept {
   mass_matrix(model_, data_, q, M_);  // needed anyway for R_p = M R_qd M^T
-  momentum_terms(q, qd, p_, ctqd_, g_);
-  friction(model_, qd, f_);
-  u_ = tau + ctqd_ - g_ - f_;
+  momentum_input(q, qd, tau, in_);
 }
 
 void KalmanDisturbanceObserver::measurement_covariance() noexcept {
@@ -132,14 +130,14 @@ void KalmanDisturbanceObserver::initialize(const ConstVectorRef& q, const ConstV
                                            const ConstVectorRef& tau) noexcept {
   drive(q, qd, tau);
   x_.setZero();
-  x_.head(n_) = p_;
+  x_.head(n_) = in_.p;
   P_.setZero();
   if (!fixed_) {
     measurement_covariance();
     P_.topLeftCorner(n_, n_) = R_;
     P_.diagonal().tail(n_) = cfg_.p0_omega;
   }
-  u_prev_ = u_;
+  u_prev_ = in_.u;
 }
 
 void KalmanDisturbanceObserver::discretise_varying(double dt) noexcept {
@@ -164,8 +162,8 @@ void KalmanDisturbanceObserver::update(const ConstVectorRef& q, const ConstVecto
                                        double dt) noexcept {
   const int n = n_;
   drive(q, qd, tau);
-  ubar_ = 0.5 * (u_prev_ + u_);
-  u_prev_ = u_;
+  ubar_ = 0.5 * (u_prev_ + in_.u);
+  u_prev_ = in_.u;
 
   // ---- prediction
   if (random_walk_) {
@@ -207,7 +205,7 @@ void KalmanDisturbanceObserver::update(const ConstVectorRef& q, const ConstVecto
   }
 
   // ---- measurement update with y = p
-  nu_ = p_ - x_.head(n);
+  nu_ = in_.p - x_.head(n);
   if (fixed_) {
     x_.noalias() += cfg_.fixed_gain * nu_;
   } else {

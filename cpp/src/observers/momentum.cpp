@@ -21,37 +21,26 @@ MomentumObserver::MomentumObserver(const Model& model, Config config)
   set_coriolis(cfg_.coriolis, cfg_.fd_step);
   integral_ = Vector::Zero(n_);
   b_prev_ = Vector::Zero(n_);
-  p_ = Vector::Zero(n_);
-  ctqd_ = Vector::Zero(n_);
-  g_ = Vector::Zero(n_);
-  f_ = Vector::Zero(n_);
-  b_ = Vector::Zero(n_);
-}
-
-void MomentumObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau) noexcept {
-  momentum_terms(q, qd, p_, ctqd_, g_);
-  friction(model_, qd, f_);
-  b_ = tau + ctqd_ - g_ - f_;
 }
 
 void MomentumObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
                                   const ConstVectorRef& tau) noexcept {
-  drive(q, qd, tau);
-  integral_ = -p_;
-  b_prev_ = b_;  // tau_d(0) = 0
+  momentum_input(q, qd, tau, in_);
+  integral_ = -in_.p;
+  b_prev_ = in_.u;  // tau_d(0) = 0
 }
 
 void MomentumObserver::update(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau,
                               double dt) noexcept {
-  drive(q, qd, tau);
+  momentum_input(q, qd, tau, in_);
   const double h = 0.5 * dt;
   for (int i = 0; i < n_; ++i) {
     const double L = cfg_.gain[i];
-    const double partial = integral_[i] - h * (b_prev_[i] + b_[i]);
-    const double r = L * (p_[i] + partial) / (1.0 + L * h);
+    const double partial = integral_[i] - h * (b_prev_[i] + in_.u[i]);
+    const double r = L * (in_.p[i] + partial) / (1.0 + L * h);
     integral_[i] = partial - h * r;
     tau_d_[i] = r;
-    b_prev_[i] = b_[i] + r;
+    b_prev_[i] = in_.u[i] + r;
   }
 }
 

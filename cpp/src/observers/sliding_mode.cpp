@@ -40,37 +40,30 @@ SlidingModeObserver::SlidingModeObserver(const Model& model, Config config)
     throw std::invalid_argument("SlidingModeObserver: max_substep must be > 0 s");
   }
   set_coriolis(cfg_.coriolis, cfg_.fd_step);
-  for (Vector* v : {&p_hat_, &sigma_, &p_, &ctqd_, &g_, &f_, &u_, &p_prev_, &u_prev_}) *v = Vector::Zero(n_);
-}
-
-void SlidingModeObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
-                                const ConstVectorRef& tau) noexcept {
-  momentum_terms(q, qd, p_, ctqd_, g_);
-  friction(model_, qd, f_);
-  u_ = tau + ctqd_ - g_ - f_;
+  for (Vector* v : {&p_hat_, &sigma_, &p_prev_, &u_prev_}) *v = Vector::Zero(n_);
 }
 
 void SlidingModeObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
                                      const ConstVectorRef& tau) noexcept {
-  drive(q, qd, tau);
-  p_hat_ = p_;
+  momentum_input(q, qd, tau, in_);
+  p_hat_ = in_.p;
   sigma_.setZero();
 }
 
 void SlidingModeObserver::update(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau,
                                  double dt) noexcept {
-  // Explicit Euler from the previous sample (p_{k-1}, u_{k-1}, state_{k-1}). Over a
+  // Explicit Euler from the previous sample (in_.p{k-1}, in_.u{k-1}, state_{k-1}). Over a
   // long dt the step is split into m sub-steps with p interpolated linearly between
   // the two samples and u held (zero-order hold).
   const int m = std::max(1, static_cast<int>(std::ceil(dt / cfg_.max_substep - 1e-9)));
   const double h = dt / m;
   const double k = cfg_.tanh_slope;
-  p_prev_ = p_;
-  u_prev_ = u_;
-  drive(q, qd, tau);
+  p_prev_ = in_.p;
+  u_prev_ = in_.u;
+  momentum_input(q, qd, tau, in_);
   for (int i = 0; i < n_; ++i) {
     double ph = p_hat_[i], sg = sigma_[i];
-    const double dpm = (p_[i] - p_prev_[i]) / m;
+    const double dpm = (in_.p[i] - p_prev_[i]) / m;
     for (int j = 0; j < m; ++j) {
       const double e = ph - (p_prev_[i] + j * dpm);
       const double sgn = std::tanh(k * e);

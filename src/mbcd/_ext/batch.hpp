@@ -14,7 +14,6 @@ namespace mbcd::py {
 namespace nb = nanobind;
 
 using RowsIn = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-using RowsOut = nb::ndarray<nb::numpy, double>;
 using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using ConstRowsMap = Eigen::Map<const RowMajor>;
 
@@ -35,13 +34,14 @@ inline void same_rows(const RowsIn& a, const RowsIn& b, const char* na, const ch
   }
 }
 
-/// A new numpy array owning a heap buffer of the given shape (C order).
-inline RowsOut new_array(std::initializer_list<std::size_t> shape) {
+/// A new numpy array of T owning a zero-initialised heap buffer of the given shape (C order).
+template <class T = double>
+inline nb::ndarray<nb::numpy, T> new_array(std::initializer_list<std::size_t> shape) {
   std::size_t total = 1;
   for (auto s : shape) total *= s;
-  double* buf = new double[total == 0 ? 1 : total]();
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  return RowsOut(buf, shape.size(), shape.begin(), owner);
+  T* buf = new T[total == 0 ? 1 : total]();
+  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+  return nb::ndarray<nb::numpy, T>(buf, shape.size(), shape.begin(), owner);
 }
 
 inline void check_size(Eigen::Index got, Eigen::Index want, const char* name) {

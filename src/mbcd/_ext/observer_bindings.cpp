@@ -19,14 +19,7 @@ namespace {
 
 using CVec = Eigen::Ref<const Eigen::VectorXd>;
 using TimeIn = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-using StatusOut = nb::ndarray<nb::numpy, std::int8_t>;
 
-StatusOut new_status(std::size_t N) {
-  auto* buf = new std::int8_t[N == 0 ? 1 : N]();
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<std::int8_t*>(p); });
-  std::size_t shape[1] = {N};
-  return StatusOut(buf, 1, shape, owner);
-}
 
 Eigen::VectorXd step(mbcd::Observer& o, const CVec& q, const CVec& qd, const CVec& tau, double dt) {
   mbcd::py::check_size(q.size(), o.nv(), "q");
@@ -47,7 +40,7 @@ nb::tuple run(mbcd::Observer& o, const RowsIn& q, const RowsIn& qd, const RowsIn
     throw nb::value_error(("t has " + std::to_string(t.shape(0)) + " samples; q has " + std::to_string(N)).c_str());
   }
   auto out = mbcd::py::new_array({N, n});
-  auto status = new_status(N);
+  auto status = mbcd::py::new_array<std::int8_t>({N});
   {
     nb::gil_scoped_release release;
     Eigen::Map<mbcd::py::RowMajor> O(out.data(), static_cast<Eigen::Index>(N), static_cast<Eigen::Index>(n));

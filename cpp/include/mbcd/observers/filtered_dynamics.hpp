@@ -18,7 +18,7 @@
 // (bilinear, prewarped alike), initialised at 0. The estimate then returns to 0
 // for a constant disturbance with time constant 1/w_l; it rejects the slow torques
 // of the task (section 2.3).
-// Cost per step: one CRBA (p), one C^T qd, one g, one F.
+// Cost per step: one fused p / C^T qd / g pass (mbcd::momentum_terms) and one F.
 #pragma once
 
 #include "mbcd/observers/observer.hpp"
@@ -55,7 +55,8 @@ class FilteredDynamicsObserver final : public Observer {
   Vector hk1_, hk2_;           // high-pass y = hk1 y + hk2 (x - x_prev)
   Vector y1_, x1_, y2_, x2_;   // F state (output, input memory), F2 state
   Vector hy_, hx_;             // high-pass state
-  Vector p_, ctqd_, g_, f_, x_;
+  MomentumInput in_{n_};
+  Vector x_;                   // input of F in eq. 35, N*m
 };
 
 }  // namespace mbcd

@@ -21,7 +21,7 @@
 // With `fixed_gain` (2n x n) set, the covariance recursion is skipped and the update
 // uses that gain: a linear state observer of eq. 28 designed by pole placement
 // (section 3.3.2; Python helper mbcd.observers.momentum.pole_placement_gain).
-// Cost per step: one CRBA (M, p = M qd), C^T qd, g, F, one n x n LLT and O(n^2 * 2n) products.
+// Cost per step: one CRBA (M, for R_p), one fused p / C^T qd / g pass, F, one n x n LLT and O(n^2 * 2n) products.
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -71,7 +71,8 @@ class KalmanDisturbanceObserver final : public Observer {
   Matrix w1_, w2_, w3_;            // 2n x 2n workspaces
   Matrix P_, Pt_, Kt_, M_, R_, S_, tmp_nn_;
   Vector x_, xw_, nu_, ubar_;
-  Vector p_, ctqd_, g_, f_, u_, u_prev_;
+  MomentumInput in_{n_};
+  Vector u_prev_;
   Eigen::LLT<Matrix> llt_;
 };
 

@@ -11,7 +11,7 @@
 //   b = tau + C^T qd - g - F.
 // This is the bilinear (Tustin) discretisation of L/(s + L), so with equal gains it
 // equals FilteredDynamicsObserver with prewarp = false (Van Damme et al. 2011).
-// Cost per step: one CRBA (p), one C^T qd, one g, one F.
+// Cost per step: one fused p / C^T qd / g pass (mbcd::momentum_terms) and one F.
 #pragma once
 
 #include "mbcd/observers/observer.hpp"
@@ -35,11 +35,10 @@ class MomentumObserver final : public Observer {
               double dt) noexcept override;
 
  private:
-  void drive(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau) noexcept;
   Config cfg_;
   Vector integral_;  // I = -integral - p(0), N*m*s
-  Vector b_prev_;    // b_{k-1} + tau_d_{k-1}, N*m
-  Vector p_, ctqd_, g_, f_, b_;
+  Vector b_prev_;    // u_{k-1} + tau_d_{k-1}, N*m
+  MomentumInput in_{n_};
 };
 
 }  // namespace mbcd

@@ -75,25 +75,26 @@ class Observer {
   /// Observer-specific part of reset() (tau_d_ and flags are handled by the base).
   virtual void reset_state() noexcept {}
 
-  /// C(q, qd)^T qd by the configured method (eq. 23 / eq. 37).
-  void coriolis_transpose(const ConstVectorRef& q, const ConstVectorRef& qd, VectorRef out) noexcept {
+  /// Per-step terms of the momentum dynamics, eq. 26: p = M qd (N*m*s) and the input
+  /// u = tau + C^T qd - g - F(qd) (N*m), shared by the momentum, sliding-mode, Kalman and
+  /// filtered-dynamics observers. p, C^T qd and g come from one fused pass when C^T qd is
+  /// analytic (mbcd::momentum_terms), from three calls with the eq. 37 variant.
+  struct MomentumInput {
+    explicit MomentumInput(int n) : p(Vector::Zero(n)), ctqd(Vector::Zero(n)), g(Vector::Zero(n)),
+                                    f(Vector::Zero(n)), u(Vector::Zero(n)) {}
+    Vector p, ctqd, g, f, u;
+  };
+  void momentum_input(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau,
+                      MomentumInput& in) noexcept {
     if (coriolis_method_ == CoriolisMethod::kFiniteDifference) {
-      coriolis_transpose_qd_fd(model_, data_, q, qd, out, fd_step_);
+      momentum(model_, data_, q, qd, in.p);
+      coriolis_transpose_qd_fd(model_, data_, q, qd, in.ctqd, fd_step_);
+      gravity(model_, data_, q, in.g);
     } else {
-      coriolis_transpose_qd(model_, data_, q, qd, out);
+      momentum_terms(model_, data_, q, qd, in.p, in.ctqd, in.g);
     }
-  }
-  /// p = M qd, C^T qd and g together: one fused pass when C^T qd is analytic
-  /// (mbcd::momentum_terms), three calls with the eq. 37 variant.
-  void momentum_terms(const ConstVectorRef& q, const ConstVectorRef& qd, VectorRef p, VectorRef ctqd,
-                      VectorRef g) noexcept {
-    if (coriolis_method_ == CoriolisMethod::kFiniteDifference) {
-      momentum(model_, data_, q, qd, p);
-      coriolis_transpose_qd_fd(model_, data_, q, qd, ctqd, fd_step_);
-      gravity(model_, data_, q, g);
-    } else {
-      mbcd::momentum_terms(model_, data_, q, qd, p, ctqd, g);
-    }
+    friction(model_, qd, in.f);
+    in.u = tau + in.ctqd - in.g - in.f;
   }
   void set_coriolis(CoriolisMethod m, double fd_step) noexcept {
     coriolis_method_ = m;

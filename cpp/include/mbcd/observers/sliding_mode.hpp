@@ -12,7 +12,7 @@
 // Explicit Euler needs dt well below the fastest linearised time scale: keep
 // dt*T2 and dt*T1*sqrt(k) below ~0.5. For a long dt (a gap) the step is split into
 // sub-steps of at most `max_substep` s so that a jump in dt cannot blow up the state.
-// Cost per step: one CRBA (p), one C^T qd, one g, one F.
+// Cost per step: one fused p / C^T qd / g pass (mbcd::momentum_terms) and one F.
 #pragma once
 
 #include "mbcd/observers/observer.hpp"
@@ -43,10 +43,10 @@ class SlidingModeObserver final : public Observer {
               double dt) noexcept override;
 
  private:
-  void drive(const ConstVectorRef& q, const ConstVectorRef& qd, const ConstVectorRef& tau) noexcept;
   Config cfg_;
   Vector p_hat_, sigma_;
-  Vector p_, ctqd_, g_, f_, u_, p_prev_, u_prev_;
+  MomentumInput in_{n_};
+  Vector p_prev_, u_prev_;
 };
 
 }  // namespace mbcd
