@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -53,14 +53,6 @@ class DemoConfig:
     detection_rate: float = 1000.0  # Hz, logging rate of the collision runs
     seed: int = 7
     overwrite: bool = True
-    extra: dict = field(default_factory=dict)
-
-
-def _sim_trajectory(traj):
-    from .sim.trajectories import Trajectory
-
-    return Trajectory(evaluate=traj.evaluate, n_joints=traj.n_joints, duration=traj.period,
-                      kind="excitation", params={"harmonics": traj.harmonics, "period": traj.period})
 
 
 def run_demo(cfg: DemoConfig, progress=None) -> dict:
@@ -101,7 +93,7 @@ def run_demo(cfg: DemoConfig, progress=None) -> dict:
     truth = sim.default_truth(nominal)
     truth_loaded = sim.default_truth(nominal, payload=sim.Payload(mass=PAYLOAD_KG, com=PAYLOAD_COM,
                                                                    inertia=PAYLOAD_INERTIA))
-    traj = _sim_trajectory(exc.trajectory)
+    traj = sim.from_excitation(exc.trajectory)
     run_unloaded = sim.simulate(nominal, trajectory=traj, duration=cfg.period, rate=cfg.rate,
                                 seed=cfg.seed, truth=truth)
     tick("simulation", 0.4)

@@ -26,15 +26,7 @@ def print_json(obj) -> None:
             return str(o)
         raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
-    typer.echo(json.dumps(obj, default=default, allow_nan=False if _finite(obj) else True))
-
-
-def _finite(obj) -> bool:
-    try:
-        json.dumps(obj, allow_nan=False, default=lambda o: 0)
-        return True
-    except ValueError:
-        return False
+    typer.echo(json.dumps(obj, default=default))
 
 
 def parse_floats(text: Optional[str], n: Optional[int] = None, name: str = "value") -> Optional[np.ndarray]:

@@ -32,9 +32,6 @@ def register(app: typer.Typer) -> None:
                 prog.update(tasks[stage], completed=min(1.0, frac))
 
             result = run_demo(cfg, progress=progress)
-            for s in STAGES[:-1]:
-                if s in result["summary"] or s in result["summary"]["timings_s"]:
-                    prog.update(tasks[s], completed=1.0)
             path = write_report(result, out)
             prog.update(tasks["report"], completed=1.0)
         s = result["summary"]

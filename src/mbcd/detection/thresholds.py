@@ -194,10 +194,9 @@ class _Base:
         """JSON text; with ``path`` also written atomically (refuses to overwrite unless asked)."""
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         if path is not None:
-            from ..io.atomic import atomic_write
+            from ..io.atomic import write_text
 
-            with atomic_write(Path(path), overwrite=overwrite) as f:
-                f.write(text + "\n")
+            write_text(path, text + "\n", overwrite)
         return text
 
     @classmethod

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
+from ..io.atomic import write_text
 from ..model.parameters import PARAMETER_NAMES, PARAMETERS_PER_JOINT, parameter_labels
 
 #: default relative rank tolerance on |R_kk| / |R_00| (see module docstring)
@@ -169,7 +170,7 @@ class BaseParameters:
         """JSON text; also written atomically to ``path`` when given."""
         text = json.dumps(self.to_dict(), indent=1)
         if path is not None:
-            write_text_atomic(path, text, overwrite)
+            write_text(path, text, overwrite)
         return text
 
     @classmethod
@@ -178,15 +179,6 @@ class BaseParameters:
         if not s.lstrip().startswith("{"):
             s = Path(s).read_text()
         return cls.from_dict(json.loads(s))
-
-
-def write_text_atomic(path, text: str, overwrite: bool = False) -> Path:
-    """Write ``text`` to ``path`` atomically (mbcd.io.atomic; refuses to overwrite unless asked)."""
-    from ..io.atomic import atomic_write
-
-    with atomic_write(Path(path), overwrite=overwrite) as f:
-        f.write(text)
-    return Path(path)
 
 
 def random_states(n_joints: int, n_samples: int, rng, q_range=np.pi, qd_range=2.0, qdd_range=5.0):

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import FitError
-from ..model.parameters import INDEX, PARAMETERS_PER_JOINT, pseudo_inertia
+from ..model.parameters import INDEX, PARAMETERS_PER_JOINT, pseudo_inertia_basis
 from .base_parameters import BaseParameters
 
 #: default smooth-sign velocity for the Coulomb term, rad/s (tanh(qd / v_s))
@@ -148,11 +148,6 @@ def wls(Wb, T, n_joints: int, base: BaseParameters | None = None, nominal=None,
 
 
 # ---------------------------------------------------------------------------- SDP
-def _pseudo_inertia_basis() -> np.ndarray:
-    """(10, 4, 4): pseudo_inertia(e_k), so that P(block) = sum_k block_k basis_k (it is linear)."""
-    return np.stack([pseudo_inertia(np.eye(10)[k]) for k in range(10)])
-
-
 def _semi_basis() -> np.ndarray:
     """(10, 6, 6): the spatial inertia [[I, S(h)], [S(h)^T, m 1]] of eq. 7 as a linear map."""
     out = np.zeros((10, 6, 6))
@@ -170,7 +165,7 @@ def _semi_basis() -> np.ndarray:
 def link_matrix(block, consistency: str = "full") -> np.ndarray:
     """The LMI matrix of one link's first 10 parameters: eq. 8 (``'full'``, pseudo-inertia
     4x4) or eq. 7 (``'semi'``, 6x6 spatial inertia)."""
-    basis = _pseudo_inertia_basis() if consistency == "full" else _semi_basis()
+    basis = pseudo_inertia_basis() if consistency == "full" else _semi_basis()
     return np.tensordot(np.asarray(block, float)[:10], basis, axes=1)
 
 
@@ -226,7 +221,7 @@ def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str
     pd_nom = nom[base.dependent_indices]
     scale_reg = dependent_weight * float(np.mean(np.diag(R.T @ R)))
     obj = cp.sum_squares(R @ z - y) + scale_reg * cp.sum_squares(pd - pd_nom)
-    basis = _pseudo_inertia_basis() if consistency == "full" else _semi_basis()
+    basis = pseudo_inertia_basis() if consistency == "full" else _semi_basis()
     cons = []
     for j in range(n_joints):
         o = PARAMETERS_PER_JOINT * j

@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .base_parameters import BaseParameters, compute_base_parameters, write_text_atomic
+from ..io.atomic import write_text
+from .base_parameters import BaseParameters, compute_base_parameters
 
 CHECK_RATE = 1000.0  # Hz, the grid on which limits are verified
 
@@ -140,6 +141,22 @@ def _poly_basis(t):
     return P, Pd, Pdd
 
 
+def evaluate_eq4(a, b, c, period: float, t):
+    """Paper eq. 4 with an explicit polynomial: a, b (n, N) rad/s, c (n, 6) (column p
+    multiplies t^p), period T s; t (M,) s, taken modulo T. Returns q, qd, qdd (M, n) in
+    rad, rad/s, rad/s^2. (:class:`FourierTrajectory` fixes c by the rest conditions.)"""
+    a = np.atleast_2d(np.asarray(a, float))
+    b = np.atleast_2d(np.asarray(b, float))
+    c = np.atleast_2d(np.asarray(c, float))
+    T = float(period)
+    t = np.atleast_1d(np.asarray(t, float))
+    tm = t - np.floor(t / T) * T
+    x = np.hstack([a, b])
+    Gq, Gd, Gdd = _fourier_basis(tm, a.shape[1], 2 * np.pi / T)
+    P, Pd, Pdd = _poly_basis(tm)
+    return Gq @ x.T + P @ c.T, Gd @ x.T + Pd @ c.T, Gdd @ x.T + Pdd @ c.T
+
+
 def trajectory_basis(t, N: int, T: float):
     """Bases (Phi_q, Phi_qd, Phi_qdd), each (M, 2N), with q_i(t) = q_start_i + Phi_q x_i,
     qd_i = Phi_qd x_i, qdd_i = Phi_qdd x_i for x_i = [a_i, b_i] (eq. 4 incl. the polynomial)."""
@@ -234,7 +251,7 @@ class FourierTrajectory:
     def to_json(self, path=None, overwrite: bool = False) -> str:
         text = json.dumps(self.to_dict(), indent=1)
         if path is not None:
-            write_text_atomic(path, text, overwrite)
+            write_text(path, text, overwrite)
         return text
 
     @classmethod

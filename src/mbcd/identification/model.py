@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..io.atomic import write_text
 from ..model.parameters import StandardParameters
-from .base_parameters import BaseParameters, write_text_atomic
+from .base_parameters import BaseParameters
 
 KIND = "mbcd.identified_model"
 VERSION = 1
@@ -131,7 +132,7 @@ class IdentifiedModel:
     def to_json(self, path=None, overwrite: bool = False) -> str:
         text = json.dumps(self.to_dict(), indent=1)
         if path is not None:
-            write_text_atomic(path, text, overwrite)
+            write_text(path, text, overwrite)
         return text
 
     @classmethod

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from mbcd.errors import InputError
 
-from .atomic import atomic_path, atomic_write
+from .atomic import atomic_path, atomic_write, write_text
 from .csv import read_csv, write_csv
 from .log import Log, column_names
 from .parquet import read_parquet, write_parquet
@@ -87,7 +87,7 @@ def write_log(log: Log, path, overwrite: bool = False) -> Path:
 
 
 __all__ = [
-    "FORMATS", "Log", "atomic_path", "atomic_write", "column_names", "detect_format",
+    "FORMATS", "Log", "atomic_path", "atomic_write", "write_text", "column_names", "detect_format",
     "parse_rows", "read_csv", "read_log", "read_parquet", "read_ur31", "split_data_spec",
     "write_csv", "write_log", "write_parquet",
 ]

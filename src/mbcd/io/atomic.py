@@ -100,3 +100,11 @@ def atomic_write(path, overwrite: bool = False, mode: str = "w",
             yield f
             f.flush()
             os.fsync(f.fileno())
+
+
+def write_text(path, text: str, overwrite: bool = False) -> Path:
+    """Write ``text`` to ``path`` atomically; refuses to replace an existing file unless
+    ``overwrite``. Returns the path."""
+    with atomic_write(path, overwrite=overwrite) as f:
+        f.write(text)
+    return Path(path)

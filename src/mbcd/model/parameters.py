@@ -117,6 +117,12 @@ def pseudo_inertia(block) -> np.ndarray:
     return P
 
 
+def pseudo_inertia_basis() -> np.ndarray:
+    """(10, 4, 4) basis of the linear map block -> :func:`pseudo_inertia`: P = sum_k b_k B_k,
+    so the pseudo-inertia of an optimisation variable (e.g. cvxpy) is a linear expression."""
+    return np.stack([pseudo_inertia(e) for e in np.eye(10)])
+
+
 def to_pinocchio_inertia(block):
     """pinocchio.Inertia of one link from its first 10 parameters (eq. 3 order)."""
     import pinocchio as pin

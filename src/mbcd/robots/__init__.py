@@ -19,15 +19,10 @@ def ur10e() -> Robot:
 
 
 def _example_robot_data_dir() -> Path:
-    try:
-        import cmeel  # noqa: F401  (the pin wheel's prefix holds example-robot-data)
-        from cmeel import cmeel_prefix  # type: ignore[attr-defined]
-        prefix = Path(cmeel_prefix())
-    except Exception:
-        import sysconfig
+    import sysconfig
 
-        prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
-    d = prefix / "share" / "example-robot-data" / "robots"
+    # cmeel wheels (pin, example-robot-data) install their data under site-packages/cmeel.prefix.
+    d = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
     if not d.is_dir():
         raise ModelError(
             "the Franka Panda description comes from the 'example-robot-data' package, which is not "

@@ -7,7 +7,7 @@ Only tests, benchmarks and the demo import this package (architecture rule). Ent
 from .collisions import HardCollision, Push, parse_collision
 from .simulator import (ControllerConfig, SensorConfig, SimResult, VirtualRobot,
                         default_start_pose, simulate)
-from .trajectories import (Trajectory, excitation, fourier_poly_trajectory, from_samples, hold,
+from .trajectories import (Trajectory, excitation, fourier_poly_trajectory, from_excitation, from_samples, hold,
                            point_to_point, quintic_segments)
 from .truth import (Payload, Stribeck, TruthModel, consistent_truth, default_truth,
                     ur10e_paper_parameters)
@@ -15,7 +15,7 @@ from .truth import (Payload, Stribeck, TruthModel, consistent_truth, default_tru
 __all__ = [
     "ControllerConfig", "HardCollision", "Payload", "Push", "SensorConfig", "SimResult",
     "Stribeck", "Trajectory", "TruthModel", "VirtualRobot", "consistent_truth",
-    "default_start_pose", "default_truth", "excitation", "fourier_poly_trajectory",
+    "default_start_pose", "default_truth", "excitation", "fourier_poly_trajectory", "from_excitation",
     "from_samples", "hold", "parse_collision", "point_to_point", "quintic_segments",
     "simulate", "ur10e_paper_parameters",
 ]

@@ -130,54 +130,29 @@ def point_to_point(robot, duration: float, rng: np.random.Generator, *, q_start=
 
 
 def fourier_poly_trajectory(coeffs: dict, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Paper eq. 4: ``q_i(t) = sum_k [a_ik/(wf k) sin(wf k t) - b_ik/(wf k) cos(wf k t)]
-    + sum_{k=0..5} c_ik tau^k`` with ``tau = t - floor(t/T) T``, ``T = 2 pi / wf``.
+    """Paper eq. 4 for ``coeffs = {"wf": rad/s, "a": (n, N), "b": (n, N), "c": (n, 6)}``:
+    q, qd, qdd (N_t, n) in rad, rad/s, rad/s^2 at times t (s). The evaluation is
+    :func:`mbcd.identification.excitation.evaluate_eq4`."""
+    from ..identification.excitation import evaluate_eq4
 
-    ``coeffs``: ``{"wf": rad/s, "a": (n, N), "b": (n, N), "c": (n, 6)}``; returns q, qd, qdd
-    (N_t, n) in rad, rad/s, rad/s^2. (Kept here as the one evaluation of eq. 4 until
-    ``mbcd.identification.excitation`` provides it; then this calls that.)
-    """
-    wf = float(coeffs["wf"])
-    a = np.atleast_2d(np.asarray(coeffs["a"], float))
-    b = np.atleast_2d(np.asarray(coeffs["b"], float))
-    c = np.atleast_2d(np.asarray(coeffs["c"], float))
-    t = np.atleast_1d(np.asarray(t, float))
-    T = 2 * np.pi / wf
-    k = np.arange(1, a.shape[1] + 1)
-    w = wf * k  # (N,)
-    s, co = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))  # (Nt, N)
-    q = s @ (a / w).T - co @ (b / w).T
-    qd = co @ a.T + s @ b.T
-    qdd = -(s * w) @ a.T + (co * w) @ b.T
-    tau = (t - np.floor(t / T) * T)[:, None]
-    p = np.arange(6)
-    q += (tau ** p) @ c.T
-    qd += (p[1:] * tau ** (p[1:] - 1)) @ c[:, 1:].T
-    qdd += (p[2:] * (p[2:] - 1) * tau ** (p[2:] - 2)) @ c[:, 2:].T
-    return q, qd, qdd
+    return evaluate_eq4(coeffs["a"], coeffs["b"], coeffs["c"], 2 * np.pi / float(coeffs["wf"]), t)
 
 
 def polynomial_for_rest(a, b, wf: float, q0) -> np.ndarray:
-    """The c (n, 6) of eq. 4 that makes q(0) = q(T) = q0, qd = qdd = 0 at 0 and T."""
-    a = np.atleast_2d(np.asarray(a, float))
-    b = np.atleast_2d(np.asarray(b, float))
-    n = a.shape[0]
-    T = 2 * np.pi / wf
-    zero = {"wf": wf, "a": a, "b": b, "c": np.zeros((n, 6))}
-    f = [np.stack(x) for x in zip(*(fourier_poly_trajectory(zero, [tt]) for tt in (0.0, T)))]
-    # rows: q(0), qd(0), qdd(0), q(T), qd(T), qdd(T) of the Fourier part (periodic: equal)
-    def rows(tt):
-        p = np.arange(6)
-        return np.array([tt ** p, np.r_[0, p[1:] * tt ** (p[1:] - 1)],
-                         np.r_[0, 0, p[2:] * (p[2:] - 1) * tt ** (p[2:] - 2)]])
-    A = np.vstack([rows(0.0), rows(T)])
-    c = np.zeros((n, 6))
-    q0 = np.asarray(q0, float)
-    for i in range(n):
-        rhs = np.array([q0[i] - f[0][0, 0, i], -f[1][0, 0, i], -f[2][0, 0, i],
-                        q0[i] - f[0][1, 0, i], -f[1][1, 0, i], -f[2][1, 0, i]])
-        c[i] = np.linalg.solve(A, rhs)
-    return c
+    """The c (n, 6) of eq. 4 that makes q(0) = q(T) = q0, qd = qdd = 0 at 0 and T
+    (:attr:`mbcd.identification.excitation.FourierTrajectory.c_pol`)."""
+    from ..identification.excitation import FourierTrajectory
+
+    return FourierTrajectory(a, b, 2 * np.pi / wf, q0).c_pol
+
+
+def from_excitation(traj, duration: float | None = None) -> Trajectory:
+    """A :class:`Trajectory` playing an eq. 4 :class:`~mbcd.identification.excitation.FourierTrajectory`
+    (periodic; ``duration`` s, None: one period)."""
+    return Trajectory(evaluate=traj.evaluate, n_joints=traj.n_joints,
+                      duration=traj.period if duration is None else duration, kind="excite",
+                      params={"harmonics": traj.harmonics, "period": traj.period, "wf": traj.wf,
+                              "a": traj.a.tolist(), "b": traj.b.tolist(), "c": traj.c_pol.tolist()})
 
 
 def excitation(robot, rng: np.random.Generator, *, q_start=None, period: float = 10.0,
@@ -201,8 +176,7 @@ def excitation(robot, rng: np.random.Generator, *, q_start=None, period: float =
         tt = np.linspace(0, period, 2001)
         lo, hi = _limits(robot, 0.05)
         for _ in range(60):
-            c = polynomial_for_rest(a, b, wf, q0)
-            cf = {"wf": wf, "a": a, "b": b, "c": c}
+            cf = {"wf": wf, "a": a, "b": b, "c": polynomial_for_rest(a, b, wf, q0)}
             q, qd, qdd = fourier_poly_trajectory(cf, tt)
             ok = (np.all(np.abs(qd) <= vmax) and np.all(np.abs(qdd) <= accel)
                   and np.all(q >= lo) and np.all(q <= hi))

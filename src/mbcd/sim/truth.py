@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import FitError, ModelError
 from ..model import Robot
-from ..model.parameters import PARAMETERS_PER_JOINT, StandardParameters, pseudo_inertia
+from ..model.parameters import PARAMETERS_PER_JOINT, StandardParameters, pseudo_inertia, pseudo_inertia_basis
 
 #: Paper Table 2: drive gains K, N*m/A.
 UR10E_PAPER_DRIVE_GAINS = np.array([10.0000, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
@@ -197,13 +197,11 @@ def consistent_truth(robot: Robot, target, *, n_states: int = 200, seed: int = 0
     x_t = target[cols]
     x = cp.Variable(cols.size)
     cons = []
+    basis = pseudo_inertia_basis()
     for j in range(n):
         b = x[j * 11:(j + 1) * 11]
-        Ixx, Ixy, Ixz, Iyy, Iyz, Izz, hx, hy, hz, m = (b[k] for k in range(10))
-        tr = (Ixx + Iyy + Izz) / 2
-        Pm = cp.bmat([[tr - Ixx, -Ixy, -Ixz, hx], [-Ixy, tr - Iyy, -Iyz, hy],
-                      [-Ixz, -Iyz, tr - Izz, hz], [hx, hy, hz, m]])
-        cons += [Pm - eps * np.eye(4) >> 0, m >= min_mass, b[10] >= 0]
+        Pm = sum(b[k] * basis[k] for k in range(10))
+        cons += [0.5 * (Pm + Pm.T) - eps * np.eye(4) >> 0, b[9] >= min_mass, b[10] >= 0]
     prob = cp.Problem(cp.Minimize(cp.sum_squares(A @ (x - x_t))), cons)
     try:
         prob.solve(solver="CLARABEL")
