@@ -209,3 +209,31 @@ def test_cli_writes_project_csv(tmp_path):
                                  "--collision", "push:t=0.3,link=wrist_9", "--out", str(out),
                                  "--overwrite"])
     assert r.exit_code == 2 and "does not exist" in r.output
+
+
+def test_cli_plays_the_json_written_by_excite(tmp_path):
+    """`mbcd excite --out TRAJ.json` feeds `mbcd simulate --trajectory TRAJ.json`: the
+    logged reference equals eq. 4 evaluated by FourierTrajectory."""
+    typer = pytest.importorskip("typer")
+    from typer.testing import CliRunner
+
+    from mbcd.cli.sim import register
+    from mbcd.identification.excitation import FourierTrajectory
+    from mbcd.io import read_log
+
+    rng = np.random.default_rng(5)
+    traj = FourierTrajectory(0.02 * rng.normal(size=(6, 3)), 0.02 * rng.normal(size=(6, 3)), 4.0,
+                             [0.0, -1.5707963267948966, 0.0, -1.5707963267948966, 0.0, 0.0])
+    f = tmp_path / "traj.json"
+    traj.to_json(f)
+    app = typer.Typer()
+    register(app)
+    app.command("noop")(lambda: None)
+    out = tmp_path / "run.csv"
+    r = CliRunner().invoke(app, ["simulate", "--trajectory", str(f), "--duration", "4", "--rate", "100",
+                                 "--noise", "off", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    log = read_log(out)
+    q_ref, _, _ = traj.evaluate(log.t)
+    assert np.abs(log.q - q_ref).max() < 5e-3  # tracking error of the closed loop
+    assert log.meta["sim"]["trajectory"] == "excite"

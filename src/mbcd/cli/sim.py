@@ -17,8 +17,16 @@ def _trajectory_from_file(vr, path: Path, duration: float):
         try:
             coeffs = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
-            raise InputError(f"cannot read eq. 4 coefficients ({exc}); expected JSON with "
-                             "wf, a, b, c", file=path) from None
+            raise InputError(f"cannot read eq. 4 coefficients ({exc}); expected the JSON of `mbcd excite` "
+                             "or one with wf, a, b, c", file=path) from None
+        if coeffs.get("kind") == "mbcd.excitation":  # written by `mbcd excite --out`
+            from mbcd.identification.excitation import FourierTrajectory
+            from mbcd.sim import from_excitation
+
+            traj = FourierTrajectory.from_json(path)
+            if traj.n_joints != vr.n:
+                raise InputError(f"the trajectory has {traj.n_joints} joints; the robot has {vr.n}", file=path)
+            return from_excitation(traj, duration)
         missing = {"wf", "a", "b", "c"} - set(coeffs)
         if missing:
             raise InputError(f"missing keys {sorted(missing)}; expected wf, a (n x N), b (n x N), "
