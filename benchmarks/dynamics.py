@@ -59,10 +59,11 @@ def main() -> None:
         ok = "" if target is None else ("yes" if cpp[k] <= target else "NO")
         rows.append([k, cpp[k], py_us[k], f"{batch_sps[k]:,.0f}", "-" if target is None else target, ok])
     rows.append(["coriolis_transpose_qd (eq. 37)", cpp["coriolis_transpose_qd_eq37"], "-", "-", "-", ""])
+    rows.append(["p, C^T qd, g fused (momentum_terms)", cpp["momentum_terms"], "-", "-", "-", ""])
     print_table(f"UR10e dynamics, per sample ({machine()})",
                 ["term", "C++ us/call", "Python us/call", "batch samples/s", "target us", "met"], rows)
     write_json(args.json, {
-        "cpp_us_per_call": {k: cpp[k] for k in list(calls) + ["coriolis_transpose_qd_eq37", "friction"]},
+        "cpp_us_per_call": {k: cpp[k] for k in list(calls) + ["coriolis_transpose_qd_eq37", "momentum_terms", "friction"]},
         "python_us_per_call": py_us,
         "python_batch_samples_per_s": batch_sps,
         "targets_us": TARGET_US,

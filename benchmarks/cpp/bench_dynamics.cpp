@@ -56,7 +56,8 @@ int main(int argc, char** argv) {
   const double t_F = us_per_call([&](int i) { mbcd::friction(model, QD[i % K], out); sink += out[0]; }, reps);
   std::printf(
       "{\"M\": %.4f, \"coriolis_transpose_qd\": %.4f, \"coriolis_transpose_qd_eq37\": %.4f, \"g\": %.4f, "
-      "\"momentum\": %.4f, \"inverse_dynamics\": %.4f, \"regressor\": %.4f, \"friction\": %.4f, \"n\": %d, "
+      "\"momentum\": %.4f, \"inverse_dynamics\": %.4f, \"regressor\": %.4f, \"friction\": %.4f, "
+      "\"momentum_terms\": %.4f, \"n\": %d, "
       "\"sink\": %g}\n",
       t_M, t_ctqd, t_ctqd_fd, t_g, t_p, t_id, t_Y, t_F, t_fused, n, sink);
   return 0;
