@@ -134,8 +134,18 @@ def register(app: typer.Typer) -> None:
         """Convert a log between formats (project CSV, Parquet, UR 31-column)."""
         from ..io import read_log, write_log
 
-        log = read_log(src, format=format, rows=rows, drive_gains=parse_floats(drive_gains, name="--drive-gains"))
-        write_log(log, dst, overwrite=overwrite)
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        K = parse_floats(drive_gains, name="--drive-gains")
+        # A 1 kHz, 10 min log takes seconds to read and write: show that work is going on
+        # (on stderr, so --json output stays clean).
+        with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+                      console=err_console, transient=True) as bar:
+            task = bar.add_task(f"reading {src.name}", total=2)
+            log = read_log(src, format=format, rows=rows, drive_gains=K)
+            bar.update(task, advance=1, description=f"writing {dst.name}")
+            write_log(log, dst, overwrite=overwrite)
+            bar.update(task, advance=1)
         if json_out:
             print_json({"input": str(src), "output": str(dst), "n_samples": log.n_samples,
                         "n_joints": log.n_joints})
