@@ -1,6 +1,7 @@
 // mbcd::Model and mbcd::Data: construction, validation, parameters.
 #include "detail/impl.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -68,6 +69,10 @@ std::unique_ptr<ModelImpl> make_impl(pinocchio::Model&& pin, const std::string& 
   impl->fv = Vector::Zero(m.nv);
   impl->fc = Vector::Zero(m.nv);
   impl->fo = Vector::Zero(m.nv);
+  impl->sign_velocity = Vector::Zero(m.nv);
+  impl->fs = Vector::Constant(m.nv, std::numeric_limits<double>::quiet_NaN());
+  impl->vst = impl->fs;
+  impl->stribeck.assign(static_cast<std::size_t>(m.nv), 0);
   impl->pin_no_gravity = impl->pin;
   impl->pin_no_gravity.gravity.setZero();
   return impl;
@@ -143,12 +148,88 @@ void Model::sync_gravity_free_copy() {
   impl_->pin_no_gravity.gravity.setZero();
 }
 
-double Model::friction_sign_velocity() const noexcept { return impl_->sign_velocity; }
-void Model::set_friction_sign_velocity(double v_s) {
-  if (!(v_s >= 0.0) || !std::isfinite(v_s)) {
-    throw std::invalid_argument("friction sign velocity must be finite and >= 0 rad/s");
+FrictionSign Model::friction_sign() const noexcept { return impl_->sign_kind; }
+Vector Model::friction_sign_velocities() const { return impl_->sign_velocity; }
+
+void Model::set_friction_sign(FrictionSign kind, double v) {
+  set_friction_sign(kind, Vector::Constant(nv(), v));
+}
+
+void Model::set_friction_sign(FrictionSign kind, const ConstVectorRef& v) {
+  if (kind != FrictionSign::exact && kind != FrictionSign::smooth && kind != FrictionSign::dead_band) {
+    throw std::invalid_argument("friction sign kind must be exact, smooth or dead_band");
   }
-  impl_->sign_velocity = v_s;
+  if (v.size() != nv()) {
+    std::ostringstream os;
+    os << "friction sign velocity has " << v.size() << " entries; expected one per joint = " << nv();
+    throw std::invalid_argument(os.str());
+  }
+  for (int j = 0; j < nv(); ++j) {
+    if (!(v[j] >= 0.0) || !std::isfinite(v[j])) {
+      std::ostringstream os;
+      os << "friction sign velocity of joint '" << impl_->joint_names[j] << "' is " << v[j]
+         << "; expected finite and >= 0 rad/s";
+      throw std::invalid_argument(os.str());
+    }
+  }
+  impl_->sign_kind = kind;
+  if (kind == FrictionSign::exact) {
+    impl_->sign_velocity.setZero();
+  } else {
+    impl_->sign_velocity = v;
+  }
+}
+
+double Model::friction_sign_velocity() const noexcept {
+  if (impl_->sign_kind != FrictionSign::smooth) return 0.0;
+  return impl_->sign_velocity.size() ? impl_->sign_velocity.maxCoeff() : 0.0;
+}
+
+void Model::set_friction_sign_velocity(double v_s) {
+  set_friction_sign(v_s > 0.0 ? FrictionSign::smooth : FrictionSign::exact, v_s);
+}
+
+bool Model::has_friction_stribeck() const noexcept {
+  for (char on : impl_->stribeck) {
+    if (on) return true;
+  }
+  return false;
+}
+Vector Model::friction_stribeck_static() const { return impl_->fs; }
+Vector Model::friction_stribeck_velocity() const { return impl_->vst; }
+
+void Model::set_friction_stribeck(const ConstVectorRef& fs, const ConstVectorRef& vst) {
+  const int n = nv();
+  if (fs.size() != n || vst.size() != n) {
+    std::ostringstream os;
+    os << "Stribeck friction has " << fs.size() << " fs and " << vst.size() << " vst entries; expected "
+       << n << " each (one per joint)";
+    throw std::invalid_argument(os.str());
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  Vector fs_new = Vector::Constant(n, nan), vst_new = Vector::Constant(n, nan);
+  std::vector<char> on(static_cast<std::size_t>(n), 0);
+  for (int j = 0; j < n; ++j) {
+    if (std::isnan(fs[j])) continue;
+    if (!std::isfinite(fs[j]) || !std::isfinite(vst[j]) || !(vst[j] > 0.0)) {
+      std::ostringstream os;
+      os << "Stribeck friction of joint '" << impl_->joint_names[j] << "': fs = " << fs[j] << " N*m, vst = "
+         << vst[j] << " rad/s; expected a finite fs and a finite vst > 0 (or fs = NaN for no Stribeck term)";
+      throw std::invalid_argument(os.str());
+    }
+    fs_new[j] = fs[j];
+    vst_new[j] = vst[j];
+    on[static_cast<std::size_t>(j)] = 1;
+  }
+  impl_->fs = std::move(fs_new);
+  impl_->vst = std::move(vst_new);
+  impl_->stribeck = std::move(on);
+}
+
+void Model::clear_friction_stribeck() noexcept {
+  impl_->fs.setConstant(std::numeric_limits<double>::quiet_NaN());
+  impl_->vst.setConstant(std::numeric_limits<double>::quiet_NaN());
+  std::fill(impl_->stribeck.begin(), impl_->stribeck.end(), 0);
 }
 
 Eigen::Vector3d Model::gravity() const noexcept { return impl_->pin.gravity.linear(); }

@@ -40,8 +40,9 @@ void regressor(const Model& model, Data& data, const ConstVectorRef& q, const Co
     }
     Y(j, c + kRotorInertia) = qdd[j];
     Y(j, c + kViscous) = qd[j];
-    Y(j, c + kCoulomb) = detail::friction_sign(qd[j], mi.sign_velocity);
+    Y(j, c + kCoulomb) = detail::friction_sign(qd[j], mi.sign_kind, mi.sign_velocity[j]);
     Y(j, c + kOffset) = 1.0;
+    // The Stribeck term (Model docs) is nonlinear in (fs, vst): not a regressor column.
   }
 }
 

@@ -2,6 +2,8 @@
 // everything built on Pinocchio's RNEA.
 #include <pinocchio/algorithm/rnea.hpp>
 
+#include <cmath>
+
 #include "detail/impl.hpp"
 #include "mbcd/dynamics.hpp"
 
@@ -9,8 +11,16 @@ namespace mbcd {
 
 void friction(const Model& model, const ConstVectorRef& qd, VectorRef f) noexcept {
   const auto& m = model.impl();
+  // The one friction model (Model docs): inverse dynamics, the observers' momentum input
+  // and the direct estimate all come here.
   for (Eigen::Index i = 0; i < qd.size(); ++i) {
-    f[i] = m.fv[i] * qd[i] + m.fc[i] * detail::friction_sign(qd[i], m.sign_velocity) + m.fo[i];
+    const double s = detail::friction_sign(qd[i], m.sign_kind, m.sign_velocity[i]);
+    double fi = m.fv[i] * qd[i] + m.fc[i] * s + m.fo[i];
+    if (m.stribeck[static_cast<std::size_t>(i)]) {
+      const double r = qd[i] / m.vst[i];
+      fi += (m.fs[i] - m.fc[i]) * std::exp(-r * r) * s;
+    }
+    f[i] = fi;
   }
 }
 

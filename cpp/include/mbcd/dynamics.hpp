@@ -48,7 +48,8 @@ void momentum_terms(const Model& model, Data& data, const ConstVectorRef& q, con
 void coriolis_transpose_qd_fd(const Model& model, Data& data, const ConstVectorRef& q,
                               const ConstVectorRef& qd, VectorRef out, double step = 1e-6) noexcept;
 
-/// Friction torque F(qd) = fv qd + fc sgn(qd) + fo (see Model for sgn).
+/// Friction torque F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd/vst)^2) s(qd)],
+/// N*m: the one friction model (see Model for s and the optional Stribeck term).
 void friction(const Model& model, const ConstVectorRef& qd, VectorRef f) noexcept;
 
 /// Inverse dynamics with rotor inertia and friction:

@@ -19,15 +19,32 @@ struct ModelImpl;
 struct DataImpl;
 }  // namespace detail
 
+/// The sign function s(qd) of the friction model (see Model).
+enum class FrictionSign {
+  exact = 0,      ///< sign(qd), sign(0) = 0
+  smooth = 1,     ///< tanh(qd / v_s); v_s = 0 falls back to the exact sign
+  dead_band = 2,  ///< 0 for |qd| < v_db, sign(qd) otherwise; v_db = 0 is the exact sign
+};
+
 /// A serial chain of revolute joints with rigid-body, rotor-inertia and friction
 /// parameters (paper eqs. 1 and 3).
 ///
-/// Friction per joint is F(qd) = fv*qd + fc*sgn(qd) + fo (N*m). With
-/// `friction_sign_velocity() == 0` sgn is the exact sign (sgn(0) = 0); with a
-/// positive value v_s (rad/s) it is tanh(qd / v_s), a smooth sign that keeps a
-/// resting joint whose quantised velocity flickers around zero from injecting
-/// +-fc. The same sgn is used by the regressor, so Y*pi equals the inverse
-/// dynamics exactly.
+/// Friction per joint j is (N*m, qd in rad/s)
+///
+///   F_j(qd) = fv qd + fc s(qd) + fo                                   (eq. 1, linear)
+///           + (fs - fc) exp(-(qd / vst)^2) s(qd)     (optional Stribeck term, section 2.1 remark)
+///
+/// with s the sign kind of friction_sign() and its per-joint velocity v_j
+/// (friction_sign_velocities()): exact, smooth tanh(qd / v_s) or a dead-band that is 0
+/// for |qd| < v_db. Smooth and dead-band signs keep a resting joint whose quantised
+/// velocity flickers around zero from injecting +-fc. fs (static friction, N*m) and vst
+/// (Stribeck velocity, rad/s > 0) are per joint; a joint without them has the linear F.
+/// This is mbcd.identification.friction.stribeck with vs = v_j.
+///
+/// The regressor uses the same s(qd) in its Coulomb column, so Y*pi equals the inverse
+/// dynamics exactly when no joint has a Stribeck term. The Stribeck term is nonlinear in
+/// (fs, vst) and is not in the regressor: it is fitted after the linear fit, on the
+/// residual torque (mbcd.identification.friction.fit_stribeck).
 class Model {
  public:
   /// Parse a URDF file. Throws std::invalid_argument with the file name for a
@@ -58,9 +75,35 @@ class Model {
   /// non-zero first moment (no rigid body represents that).
   void set_standard_parameters(const ConstVectorRef& pi);
 
-  /// Smooth-sign velocity v_s in rad/s (0 = exact sign).
+  /// Sign kind of the friction model.
+  FrictionSign friction_sign() const noexcept;
+  /// Per-joint velocity of the sign, rad/s (n): v_s for smooth, v_db for dead-band,
+  /// 0 for exact.
+  Vector friction_sign_velocities() const;
+  /// Set the sign kind and its velocity for every joint (v in rad/s, finite, >= 0;
+  /// ignored and stored as 0 for `exact`). Throws std::invalid_argument otherwise.
+  void set_friction_sign(FrictionSign kind, double v);
+  /// Same with one velocity per joint (size n).
+  void set_friction_sign(FrictionSign kind, const ConstVectorRef& v);
+
+  /// Smooth-sign velocity v_s in rad/s shared by all joints: 0 for the exact sign or a
+  /// dead-band (whose s is not tanh), and the largest v_j if joints differ.
   double friction_sign_velocity() const noexcept;
+  /// set_friction_sign(v_s > 0 ? smooth : exact, v_s).
   void set_friction_sign_velocity(double v_s);
+
+  /// True if at least one joint has a Stribeck term.
+  bool has_friction_stribeck() const noexcept;
+  /// Static friction fs (N*m) per joint, NaN for a joint without Stribeck term.
+  Vector friction_stribeck_static() const;
+  /// Stribeck velocity vst (rad/s) per joint, NaN for a joint without Stribeck term.
+  Vector friction_stribeck_velocity() const;
+  /// Set the Stribeck terms (size n each). A joint whose fs is NaN gets none; every
+  /// other joint needs a finite fs and a finite vst > 0. Throws std::invalid_argument
+  /// naming the joint otherwise (the model is then unchanged).
+  void set_friction_stribeck(const ConstVectorRef& fs, const ConstVectorRef& vst);
+  /// Remove all Stribeck terms (linear friction of eq. 1).
+  void clear_friction_stribeck() noexcept;
 
   /// Gravity acceleration vector in the base frame, m/s^2 (default [0, 0, -9.81]).
   Eigen::Vector3d gravity() const noexcept;

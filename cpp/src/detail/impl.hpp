@@ -18,7 +18,10 @@ struct ModelImpl {
   pinocchio::Model pin;                 // kinematics + rigid bodies + armature (= J)
   pinocchio::Model pin_no_gravity;      // the same with zero gravity: rnea_0 of eq. 37
   Vector fv, fc, fo;                    // friction, eq. 3
-  double sign_velocity = 0.0;           // smooth sign v_s in rad/s, 0 = exact sign
+  FrictionSign sign_kind = FrictionSign::exact;
+  Vector sign_velocity;                 // per joint: v_s (smooth) or v_db (dead-band), rad/s
+  Vector fs, vst;                       // Stribeck static friction N*m, velocity rad/s
+  std::vector<char> stribeck;           // per joint: 1 if the Stribeck term is on
   std::vector<std::string> joint_names;
   std::vector<std::string> link_names;
   std::vector<Eigen::Vector3d> axes;    // joint axis in the joint frame (revolute)
@@ -45,9 +48,12 @@ inline constexpr int kFromPinocchio[10] = {4, 5, 7, 6, 8, 9, 1, 2, 3, 0};
 /// `source` names the file in error messages.
 std::unique_ptr<ModelImpl> make_impl(pinocchio::Model&& pin, const std::string& source);
 
-/// sgn of the friction model: exact sign, or tanh(x / v_s) when v_s > 0.
-inline double friction_sign(double x, double v_s) noexcept {
-  if (v_s > 0.0) return std::tanh(x / v_s);
+/// s(x) of the friction model for sign kind `kind` with velocity v (rad/s): tanh(x / v)
+/// (smooth, v > 0), 0 for |x| < v (dead-band), else the exact sign (sign(0) = 0).
+/// mbcd.identification.friction.smooth_sign / dead_band_sign document the same function.
+inline double friction_sign(double x, FrictionSign kind, double v) noexcept {
+  if (kind == FrictionSign::smooth && v > 0.0) return std::tanh(x / v);
+  if (kind == FrictionSign::dead_band && std::abs(x) < v) return 0.0;
   return (x > 0.0) - (x < 0.0);
 }
 

@@ -38,6 +38,11 @@ nb::object batch_vector(const mbcd::Model& model, mbcd::Data& data, const RowsIn
 }  // namespace
 
 void bind_dynamics(nb::module_& m) {
+  nb::enum_<mbcd::FrictionSign>(m, "FrictionSign", "Sign function s(qd) of the friction model.")
+      .value("exact", mbcd::FrictionSign::exact, "sign(qd), sign(0) = 0")
+      .value("smooth", mbcd::FrictionSign::smooth, "tanh(qd / v_s)")
+      .value("dead_band", mbcd::FrictionSign::dead_band, "0 for |qd| < v_db, else sign(qd)");
+
   nb::class_<mbcd::Model>(m, "Model",
                           "Immutable robot description: serial chain of revolute joints with rigid-body, "
                           "rotor-inertia and friction parameters (paper eqs. 1, 3).")
@@ -52,7 +57,23 @@ void bind_dynamics(nb::module_& m) {
       .def("set_standard_parameters", [](mbcd::Model& self, const CVec& pi) { self.set_standard_parameters(pi); },
            "pi"_a)
       .def_prop_rw("friction_sign_velocity", &mbcd::Model::friction_sign_velocity,
-                   &mbcd::Model::set_friction_sign_velocity, "Smooth-sign velocity v_s in rad/s (0: exact sign).")
+                   &mbcd::Model::set_friction_sign_velocity,
+                   "Smooth-sign velocity v_s in rad/s shared by all joints (0: exact sign or dead-band).")
+      .def_prop_ro("friction_sign", &mbcd::Model::friction_sign, "Sign kind of the friction model.")
+      .def_prop_ro("friction_sign_velocities", &mbcd::Model::friction_sign_velocities,
+                   "Per-joint sign velocity, rad/s: v_s (smooth), v_db (dead-band), 0 (exact).")
+      .def("set_friction_sign",
+           [](mbcd::Model& self, mbcd::FrictionSign kind, const CVec& v) { self.set_friction_sign(kind, v); },
+           "kind"_a, "v"_a, "Set the sign kind and its per-joint velocity v (rad/s, >= 0).")
+      .def_prop_ro("has_friction_stribeck", &mbcd::Model::has_friction_stribeck)
+      .def_prop_ro("friction_stribeck_static", &mbcd::Model::friction_stribeck_static,
+                   "Stribeck static friction fs per joint, N*m (NaN: no Stribeck term).")
+      .def_prop_ro("friction_stribeck_velocity", &mbcd::Model::friction_stribeck_velocity,
+                   "Stribeck velocity vst per joint, rad/s (NaN: no Stribeck term).")
+      .def("set_friction_stribeck",
+           [](mbcd::Model& self, const CVec& fs, const CVec& vst) { self.set_friction_stribeck(fs, vst); },
+           "fs"_a, "vst"_a, "Per-joint Stribeck terms; fs = NaN leaves a joint linear.")
+      .def("clear_friction_stribeck", &mbcd::Model::clear_friction_stribeck)
       .def_prop_rw("gravity", &mbcd::Model::gravity,
                    [](mbcd::Model& self, const Eigen::Vector3d& g) { self.set_gravity(g); }, "m/s^2, base frame")
       .def_prop_ro("position_lower", &mbcd::Model::position_lower)
@@ -120,7 +141,8 @@ void bind_dynamics(nb::module_& m) {
           mbcd::friction(model, qd, f);
           return f;
         },
-        "model"_a, "qd"_a, "F(qd) = fv qd + fc sgn(qd) + fo, N*m.");
+        "model"_a, "qd"_a,
+        "F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd/vst)^2) s(qd)], N*m (see Model).");
   m.def("inverse_dynamics",
         [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd, const CVec& qdd) {
           check_q(model, q, "q");

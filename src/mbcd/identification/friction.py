@@ -1,20 +1,28 @@
 """Friction near zero velocity and nonlinear friction (paper section 2.1, remark after eq. 8).
 
-Velocity dead-band (:func:`dead_band_sign`): ``sgn_db(qd) = 0`` for ``|qd| < v_db`` and
-``sign(qd)`` otherwise, so a robot at rest whose quantised velocity flips at random gets no
-+-fc. The regressor and dynamics use the C++ ``friction_sign`` (smooth tanh(qd / v_s)); the
-dead-band here is the Python reference of the same function for fitting and for choosing
-v_db / v_s (:func:`select_sign_velocity`) until the C++ core offers it.
+The model's friction is evaluated by the C++ core (``mbcd._core.friction``, used by
+:meth:`mbcd.model.Robot.friction`, the inverse dynamics and every observer): eq. 1's
+``fv qd + fc s(qd) + fo`` with the sign s chosen by :meth:`mbcd.model.Robot.set_friction_sign`
+(exact, smooth ``tanh(qd / v_s)`` or a velocity dead-band that is 0 for ``|qd| < v_db``), plus an
+optional per-joint Stribeck term. The functions here are offline helpers for fitting and for
+choosing v_s / v_db; they are the same formulas (tests check them against the core) but are
+never used per sample at run time.
 
-Nonlinear (Stribeck) friction per joint, fitted after the linear fit on the residual torque
-``tau - tau_rigid`` (N*m) by :func:`scipy.optimize.least_squares`::
+Near zero velocity: a robot at rest has a quantised velocity that flips sign at random, so
+the exact sign injects +-fc (about 1 N*m on the UR10e's joint 6). :data:`DEAD_BAND_VELOCITY`
+(or a smooth sign) removes that; :func:`select_sign_velocity` chooses either on data.
+
+Nonlinear (Stribeck) friction per joint (section 2.1 remark), fitted after the linear fit on
+the residual torque ``tau - (tau_model - F_model)`` (N*m, :func:`rigid_residual`) by
+:func:`scipy.optimize.least_squares`::
 
     F(qd) = fv qd + fc tanh(qd / vs) + (fs - fc) exp(-(qd / vst)^2) tanh(qd / vs) + fo
 
 fv N*m*s/rad viscous, fc N*m Coulomb, fs N*m static (breakaway), vs rad/s smooth-sign
 velocity, vst rad/s Stribeck velocity, fo N*m offset. ``fs = fc`` is the linear model of
-eq. 1 with a smooth sign. :class:`StribeckFriction` holds one row per joint, evaluates F
-(:meth:`StribeckFriction.evaluate`) and round-trips through JSON (stored in
+eq. 1 with a smooth sign. It is not in the regressor (nonlinear in fs, vst). :class:`StribeckFriction`
+holds one row per joint, is applied to a Robot by :meth:`StribeckFriction.apply` (the core then
+evaluates it) and round-trips through JSON (stored in
 :class:`mbcd.identification.IdentifiedModel` as ``nonlinear_friction``).
 """
 from __future__ import annotations
@@ -23,27 +31,45 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FitError, InputError
+from ..errors import FitError, InputError, ModelError
 
 FIELDS = ("fv", "fc", "fs", "vs", "vst", "fo")
 
+#: Velocity dead-band v_db (rad/s) for the Coulomb sign of a robot that may rest. On the
+#: UR10e's static holds (validation_data p1..p5) the measured |qd| is mostly exactly 0 with
+#: rare 1e-4..2e-4 rad/s quantisation steps; the exact sign turns those (smeared by the
+#: zero-phase filter) into +-fc: joint 6 hold RMS 2.5 N*m instead of 0.8, joint 5 3.0 instead
+#: of 0.6. A band 10x above that flicker removes it, and on the 50 s validation run (0.4-1 % of
+#: samples inside the band) it is better than the exact sign on every joint and within 9 % of
+#: the smooth sign tanh(qd / 0.01) (tests/test_friction.py checks this on the data).
+DEAD_BAND_VELOCITY = 2e-3
+
+_INDEX = {"fv": 11, "fc": 12, "fo": 13}  # eq. 3 positions in a joint's 14-block
+
 
 def dead_band_sign(qd, v_db: float) -> np.ndarray:
-    """sign(qd) with a dead-band: 0 where |qd| < v_db (rad/s), +-1 elsewhere."""
+    """sign(qd) with a dead-band: 0 where |qd| < v_db (rad/s), +-1 elsewhere. Offline helper:
+    the model evaluates it in the core (``Robot.set_friction_sign('dead_band', v_db)``)."""
     qd = np.asarray(qd, float)
-    if not v_db >= 0:
+    v_db = np.asarray(v_db, float)  # scalar or per joint (broadcasts over the last axis)
+    if not np.all(v_db >= 0):
         raise ValueError(f"dead-band {v_db!r} rad/s; expected >= 0")
     return np.where(np.abs(qd) < v_db, 0.0, np.sign(qd))
 
 
 def smooth_sign(qd, vs: float) -> np.ndarray:
-    """tanh(qd / vs) (vs rad/s; vs = 0: sign), the function of the C++ ``friction_sign``."""
+    """tanh(qd / vs) (vs rad/s; vs = 0: sign). Offline helper: the model evaluates it in the
+    core (``Robot.set_friction_sign('smooth', vs)``)."""
     qd = np.asarray(qd, float)
-    return np.tanh(qd / vs) if vs > 0 else np.sign(qd)
+    vs = np.asarray(vs, float)  # scalar or per joint (broadcasts over the last axis)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(vs > 0, np.tanh(qd / np.where(vs > 0, vs, 1.0)), np.sign(qd))
 
 
 def stribeck(qd, fv, fc, fs, vs, vst, fo) -> np.ndarray:
-    """F(qd) of the module docstring (N*m) for qd rad/s (broadcasts per joint)."""
+    """F(qd) of the module docstring (N*m) for qd rad/s (broadcasts per joint). Offline helper
+    (the fit's model function); a Robot evaluates it in the core after
+    :meth:`StribeckFriction.apply`."""
     qd = np.asarray(qd, float)
     s = np.tanh(qd / vs)
     return fv * qd + fc * s + (fs - fc) * np.exp(-(qd / vst) ** 2) * s + fo
@@ -72,8 +98,44 @@ class StribeckFriction:
     def n_joints(self) -> int:
         return self.fv.size
 
+    @property
+    def fitted(self) -> np.ndarray:
+        """(n,) bool: joints that have a fitted model (``rms`` finite; all when ``rms`` is None)."""
+        if self.rms is None:
+            return np.ones(self.n_joints, bool)
+        return np.isfinite(self.rms)
+
+    def apply(self, robot) -> None:
+        """Make ``robot`` (a :class:`mbcd.model.Robot`, edited in place) evaluate this model on
+        the fitted joints: their fv, fc, fo replace the standard parameters', their vs becomes
+        the smooth-sign velocity and (fs, vst) the Stribeck term. Other joints keep their
+        linear friction and sign velocity. Raises ModelError when the robot uses a dead-band
+        sign on a joint that is not fitted (the core has one sign kind for all joints, and the
+        fitted model needs tanh)."""
+        n = robot.n_joints
+        if n != self.n_joints:
+            raise ModelError(f"nonlinear friction has {self.n_joints} joints; the robot has {n}")
+        fit = self.fitted
+        v = robot.friction_sign_velocities.copy()
+        if robot.friction_sign == "dead_band" and np.any(v[~fit] > 0):
+            raise ModelError(
+                f"the robot's friction uses a dead-band sign (v_db {v[~fit].max():g} rad/s) on joints "
+                f"{(np.flatnonzero(~fit) + 1).tolist()} that have no nonlinear friction, whose fitted "
+                "model uses tanh(qd/vs); fit every joint or use a smooth sign")
+        if robot.friction_sign == "dead_band":
+            v[:] = 0.0
+        pi = robot.parameters.vector.copy()
+        for k, col in _INDEX.items():
+            blk = pi.reshape(n, -1)[:, col]
+            pi.reshape(n, -1)[:, col] = np.where(fit, getattr(self, k), blk)
+        robot.set_parameters(pi)
+        v[fit] = self.vs[fit]
+        robot.set_friction_sign("smooth", v)
+        robot.set_friction_stribeck(np.where(fit, self.fs, np.nan), np.where(fit, self.vst, 1.0))
+
     def evaluate(self, qd) -> np.ndarray:
-        """F(qd) (N*m) for qd (n,) or (N, n) rad/s."""
+        """F(qd) (N*m) for qd (n,) or (N, n) rad/s by the offline formula :func:`stribeck`
+        (every joint, fitted or not)."""
         qd = np.asarray(qd, float)
         if qd.shape[-1] != self.n_joints:
             raise ValueError(f"qd has {qd.shape[-1]} joints; the friction model has {self.n_joints}")
@@ -140,14 +202,53 @@ def fit_stribeck(qd, residual, joints=None, **kw) -> StribeckFriction:
     return StribeckFriction(*P.T, rms=rms)
 
 
+def rigid_residual(robot, q, qd, qdd, tau) -> np.ndarray:
+    """tau - (inverse dynamics - friction) of ``robot`` (N*m, (N, n)): the torque left for the
+    friction model once the rigid-body and rotor part of eq. 1 is removed."""
+    return np.asarray(tau, float) - (robot.inverse_dynamics(q, qd, qdd) - robot.friction(qd))
+
+
+def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
+    """Fit the Stribeck model of each joint on runs where that joint moves alone (for the
+    UR10e, ``jointwise_motion/joint_k``), after the linear fit that gave ``model`` (an
+    :class:`mbcd.identification.IdentifiedModel`). ``logs``: {0-based joint: Log}; the torque is
+    ``drive_gains * current`` (or the log's tau when the model has no gains), filtered as in
+    identification (:func:`mbcd.identification.process`, keywords ``processing``). Joints not
+    in ``logs`` are left unfitted (rms NaN)."""
+    from .processing import process
+
+    r = model.robot(robot)
+    r.clear_friction_stribeck()
+    n = r.n_joints
+    P = np.zeros((n, 6))
+    P[:, 3:5] = 1.0
+    rms = np.full(n, np.nan)
+    for j, log in logs.items():
+        src = log.meta.get("source")
+        if model.drive_gains is not None and log.current is not None:
+            tau = log.current * model.drive_gains
+        elif log.tau is not None:
+            tau = log.tau
+        else:
+            raise InputError("the log has neither current (i1..in) nor torque (tau1..taun)", file=src,
+                             column="i1")
+        pr = process(log.t, log.q, log.qd, tau, file=src, **processing)
+        res = rigid_residual(r, pr.q, pr.qd, pr.qdd, pr.tau)
+        try:
+            P[j], rms[j] = fit_stribeck_joint(pr.qd[:, j], res[:, j])
+        except FitError as exc:
+            raise FitError(f"{src}: joint {j + 1}: {exc}") from exc
+    return StribeckFriction(*P.T, rms=rms)
+
+
 def select_sign_velocity(qd, residual_without_coulomb, fc, candidates, kind: str = "smooth"):
-    """Choose v_s (``kind='smooth'``, tanh) or v_db (``'dead-band'``) among ``candidates``
+    """Choose v_s (``kind='smooth'``, tanh) or v_db (``'dead_band'``) among ``candidates``
     (rad/s) for one joint: the value that minimises the RMS (N*m) of
     ``residual_without_coulomb - fc * sgn(qd)``. Returns (best, rms per candidate)."""
     qd = np.asarray(qd, float)
     y = np.asarray(residual_without_coulomb, float)
-    fn = smooth_sign if kind == "smooth" else dead_band_sign if kind == "dead-band" else None
+    fn = smooth_sign if kind == "smooth" else dead_band_sign if kind in ("dead-band", "dead_band") else None
     if fn is None:
-        raise ValueError(f"kind is {kind!r}; expected 'smooth' or 'dead-band'")
+        raise ValueError(f"kind is {kind!r}; expected 'smooth' or 'dead_band'")
     rms = np.array([np.sqrt(np.mean((y - fc * fn(qd, v)) ** 2)) for v in candidates])
     return float(np.asarray(candidates)[int(np.argmin(rms))]), rms

@@ -1,8 +1,9 @@
 """IdentifiedModel: the result of identification (paper section 2.1), saved as JSON.
 
 It holds the base parameters (eq. 5) and a standard vector (eq. 3, consistent when the
-SDP was used) with its friction, the drive gains K (N*m/A, eqs. 9-10), the smooth-sign
-velocity of the Coulomb term, the robot it belongs to and metadata. Floats are written
+SDP was used) with its friction, the drive gains K (N*m/A, eqs. 9-10), the sign function of
+the Coulomb term (exact, smooth or dead-band, with its velocity), the optional nonlinear
+(Stribeck) friction, the robot it belongs to and metadata. Floats are written
 with ``repr`` precision (Python's json), so ``from_json(to_json())`` is exact.
 """
 from __future__ import annotations
@@ -29,12 +30,16 @@ class IdentifiedModel:
     - ``robot_name``, ``robot_source``: the description (bundled name or URDF/MJCF path);
     - ``standard`` (14n,): eq. 3 vector used by :meth:`robot` (observers use that Robot);
     - ``base`` (r,): base parameters; ``base_set``: the :class:`BaseParameters` they refer to;
-    - ``drive_gains`` (n,) N*m/A or None; ``friction_sign_velocity`` v_s rad/s;
+    - ``drive_gains`` (n,) N*m/A or None;
+    - ``friction_sign`` ('exact', 'smooth', 'dead_band'; default 'smooth' when
+      ``friction_sign_velocity`` > 0, else 'exact') and ``friction_sign_velocity`` rad/s
+      (v_s of tanh(qd / v_s) or the dead-band v_db);
     - ``std``, ``relative_std`` (r,) of the base parameters (or None);
     - ``method`` ('ols', 'wls', 'sdp'), ``meta`` (free-form JSON: data, settings...);
     - ``nonlinear_friction``: optional per-joint Stribeck model
       (:class:`mbcd.identification.friction.StribeckFriction`) fitted after the linear fit;
-      :meth:`friction_torque` evaluates it (the Robot's dynamics keep the linear F)."""
+      :meth:`robot` applies it on the joints it fits (so inverse dynamics and every observer use
+      it) and :meth:`friction_torque` evaluates that Robot's friction."""
 
     robot_name: str
     robot_source: str | None
@@ -48,6 +53,7 @@ class IdentifiedModel:
     method: str = ""
     meta: dict = field(default_factory=dict)
     nonlinear_friction: object = None
+    friction_sign: str | None = None
 
     def __post_init__(self):
         self.standard = np.asarray(self.standard, float).reshape(-1)
@@ -57,6 +63,12 @@ class IdentifiedModel:
             if v is not None:
                 setattr(self, k, np.asarray(v, float).reshape(-1))
         self.friction_sign_velocity = float(self.friction_sign_velocity)
+        if self.friction_sign is None:
+            self.friction_sign = "smooth" if self.friction_sign_velocity > 0 else "exact"
+        from ..model.robot import FRICTION_SIGNS
+
+        if self.friction_sign not in FRICTION_SIGNS:
+            raise InputError(f"friction_sign is {self.friction_sign!r}; expected one of {', '.join(FRICTION_SIGNS)}")
 
     @property
     def parameters(self) -> StandardParameters:
@@ -72,27 +84,27 @@ class IdentifiedModel:
         p = self.parameters
         return {"fv": p.viscous.copy(), "fc": p.coulomb.copy(), "fo": p.offset.copy()}
 
-    def friction_torque(self, qd) -> np.ndarray:
-        """F(qd) (N*m) for qd (n,) or (N, n) rad/s: the nonlinear model when present, else the
-        linear eq. 1 friction fv qd + fc tanh(qd / v_s) + fo with this model's v_s."""
-        if self.nonlinear_friction is not None:
-            return self.nonlinear_friction.evaluate(qd)
-        p, qd = self.parameters, np.asarray(qd, float)
-        vs = self.friction_sign_velocity
-        s = np.tanh(qd / vs) if vs > 0 else np.sign(qd)
-        return p.viscous * qd + p.coulomb * s + p.offset
+    def friction_torque(self, qd, robot=None) -> np.ndarray:
+        """F(qd) (N*m) for qd (n,) or (N, n) rad/s of :meth:`robot` (evaluated by the core):
+        the nonlinear model on the joints it fits, else eq. 1's fv qd + fc s(qd) + fo with
+        this model's sign."""
+        return self.robot(robot).friction(qd)
 
     def robot(self, robot=None):
-        """A :class:`mbcd.model.Robot` with the identified standard parameters and smooth-sign
-        velocity. ``robot``: the description to use (default: load ``robot_source`` or the
-        bundled ``robot_name``)."""
+        """A :class:`mbcd.model.Robot` with the identified standard parameters, the friction
+        sign and, when present, the nonlinear friction (:meth:`StribeckFriction.apply`: its
+        fv, fc, fo, vs, fs, vst replace the linear ones on the joints it fits). ``robot``: the
+        description to use (default: load ``robot_source`` or the bundled ``robot_name``)."""
         if robot is None:
             from ..robots import BUNDLED, load_robot
 
             spec = self.robot_name if self.robot_name in BUNDLED else (self.robot_source or self.robot_name)
             robot = load_robot(spec)
         r = robot.with_parameters(self.standard)
-        r.friction_sign_velocity = self.friction_sign_velocity
+        r.clear_friction_stribeck()
+        r.set_friction_sign(self.friction_sign, self.friction_sign_velocity)
+        if self.nonlinear_friction is not None:
+            self.nonlinear_friction.apply(r)
         return r
 
     # ------------------------------------------------------------------ JSON
@@ -105,7 +117,7 @@ class IdentifiedModel:
 
         return {"kind": KIND, "version": VERSION, "robot_name": self.robot_name,
                 "robot_source": self.robot_source, "method": self.method,
-                "friction_sign_velocity": self.friction_sign_velocity,
+                "friction_sign": self.friction_sign, "friction_sign_velocity": self.friction_sign_velocity,
                 "drive_gains": arr(self.drive_gains), "standard": arr(self.standard),
                 "base": arr(self.base), "std": arr(self.std), "relative_std": fin(self.relative_std),
                 "base_set": self.base_set.to_dict(), "meta": self.meta,
@@ -127,7 +139,8 @@ class IdentifiedModel:
                    drive_gains=d.get("drive_gains"), friction_sign_velocity=d.get("friction_sign_velocity", 0.0),
                    std=d.get("std"),
                    relative_std=None if rs is None else [np.inf if x is None else x for x in rs],
-                   method=d.get("method", ""), meta=d.get("meta", {}), nonlinear_friction=nf)
+                   method=d.get("method", ""), meta=d.get("meta", {}), nonlinear_friction=nf,
+                   friction_sign=d.get("friction_sign"))
 
     def to_json(self, path=None, overwrite: bool = False) -> str:
         text = json.dumps(self.to_dict(), indent=1)

@@ -15,6 +15,9 @@ from .. import _core
 from ..errors import ModelError
 from .parameters import PARAMETERS_PER_JOINT, StandardParameters
 
+#: sign functions s(qd) of the friction model (:meth:`Robot.set_friction_sign`)
+FRICTION_SIGNS = ("exact", "smooth", "dead_band")
+
 
 def _as_rows(x, n: int, name: str) -> tuple[np.ndarray, bool]:
     a = np.ascontiguousarray(x, dtype=float)
@@ -180,12 +183,62 @@ class Robot:
 
     @property
     def friction_sign_velocity(self) -> float:
-        """v_s in rad/s of the smooth sign tanh(qd/v_s) in the friction model (0: exact sign)."""
+        """v_s in rad/s of the smooth sign tanh(qd/v_s) shared by all joints (0: exact sign or a
+        dead-band, see :attr:`friction_sign`; the largest v_j if joints differ). Setting it
+        selects ``friction_sign = 'smooth'`` with that v_s for every joint ('exact' for 0)."""
         return self._model.friction_sign_velocity
 
     @friction_sign_velocity.setter
     def friction_sign_velocity(self, v_s: float) -> None:
         self._model.friction_sign_velocity = float(v_s)
+
+    @property
+    def friction_sign(self) -> str:
+        """Sign function s(qd) of the friction model: 'exact' (sign), 'smooth' (tanh(qd / v_s))
+        or 'dead_band' (0 for |qd| < v_db, else sign). Set with :meth:`set_friction_sign`."""
+        return self._model.friction_sign.name
+
+    @property
+    def friction_sign_velocities(self) -> np.ndarray:
+        """(n,) rad/s: v_s per joint for 'smooth', v_db for 'dead_band', 0 for 'exact'."""
+        return np.asarray(self._model.friction_sign_velocities)
+
+    def set_friction_sign(self, kind: str, v=0.0) -> None:
+        """Select the sign s(qd) of every joint's friction: ``kind`` in :data:`FRICTION_SIGNS`,
+        ``v`` rad/s (scalar or (n,), >= 0): v_s of tanh(qd / v_s) or the dead-band v_db.
+        Raises ModelError for an unknown kind or a negative/non-finite v."""
+        if kind not in FRICTION_SIGNS:
+            raise ModelError(f"friction sign is {kind!r}; expected one of {', '.join(FRICTION_SIGNS)}")
+        v = np.broadcast_to(np.asarray(v, float), (self.n_joints,)).copy()
+        try:
+            self._model.set_friction_sign(getattr(_core.FrictionSign, kind), v)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from exc
+
+    @property
+    def friction_stribeck(self) -> dict | None:
+        """{'fs': (n,) N*m static friction, 'vst': (n,) rad/s Stribeck velocity} with NaN for
+        joints without a Stribeck term, or None if no joint has one. F gains
+        (fs - fc) exp(-(qd / vst)^2) s(qd) (see :meth:`friction`)."""
+        if not self._model.has_friction_stribeck:
+            return None
+        return {"fs": np.asarray(self._model.friction_stribeck_static),
+                "vst": np.asarray(self._model.friction_stribeck_velocity)}
+
+    def set_friction_stribeck(self, fs, vst) -> None:
+        """Per-joint Stribeck terms: ``fs`` (n,) N*m (NaN: no term for that joint), ``vst`` (n,)
+        rad/s, finite and > 0 where fs is given. Not part of the regressor (it is fitted after
+        the linear fit, :func:`mbcd.identification.friction.fit_stribeck`). Raises ModelError."""
+        fs = np.broadcast_to(np.asarray(fs, float), (self.n_joints,)).copy()
+        vst = np.broadcast_to(np.asarray(vst, float), (self.n_joints,)).copy()
+        try:
+            self._model.set_friction_stribeck(fs, vst)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from exc
+
+    def clear_friction_stribeck(self) -> None:
+        """Back to the linear friction of eq. 1."""
+        self._model.clear_friction_stribeck()
 
     @property
     def gravity_vector(self) -> np.ndarray:
@@ -238,7 +291,9 @@ class Robot:
         raise ValueError(f"method is '{method}'; expected 'analytic' or 'finite_difference'")
 
     def friction(self, qd) -> np.ndarray:
-        """F(qd) = fv qd + fc sgn(qd) + fo, N*m (sgn: see friction_sign_velocity)."""
+        """F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd / vst)^2) s(qd) on joints with a
+        Stribeck term], N*m for qd rad/s (eq. 1; s: :attr:`friction_sign`). The C++ core's one
+        friction model, the same that inverse dynamics and every observer use."""
         qd, batch = _as_rows(qd, self.n, "qd")
         if batch:
             return _core.friction_batch(self._model, self._data, qd)
