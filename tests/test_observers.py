@@ -3,7 +3,8 @@
 The logs are ground truth: the UR10e model (with rotor inertia and friction added) is
 integrated with RK4 at 1 kHz under a PD controller, M qdd = tau + tau_ext - C qd - g - F,
 tau held over each step; so the lumped disturbance of eq. 13 is exactly tau_ext.
-(The MuJoCo virtual robot mbcd.sim is not used yet.)
+The same criteria on the MuJoCo virtual robot are in tests/test_observers_sim.py; the last
+test here runs the observers on the paper's real UR10e logs (ur10e_data fixture).
 """
 from __future__ import annotations
 
@@ -100,8 +101,7 @@ def observers(robot):
     }
 
 
-@pytest.mark.parametrize("kind", ["momentum", "fdyn", "ndob", "smo", pytest.param("kalman", marks=pytest.mark.xfail(strict=True, reason="known issue: kalman_tuning's per-joint "
-                 "time constant ignores the coupling of R_p = M R_qd M^T; the filter itself matches a numpy KF")), "momentum_poles"])
+@pytest.mark.parametrize("kind", ["momentum", "fdyn", "ndob", "smo", "kalman", "momentum_poles"])
 def test_step_settles_within_1_percent_after_5_time_constants(robot, step_log, kind):
     t, q, qd, tau, ext = step_log
     obs = observers(robot)[kind]
@@ -143,8 +143,7 @@ def test_ndob_converges_at_least_at_beta(robot, step_log):
         assert np.max(err) < np.exp(-3.0), f"beta {beta}: {np.max(err)}"
 
 
-@pytest.mark.parametrize("kind", ["momentum", "fdyn", "ndob", "smo", pytest.param("kalman", marks=pytest.mark.xfail(strict=True, reason="known issue: kalman_tuning's per-joint "
-                 "time constant ignores the coupling of R_p = M R_qd M^T; the filter itself matches a numpy KF"))])
+@pytest.mark.parametrize("kind", ["momentum", "fdyn", "ndob", "smo", "kalman"])
 def test_ramp_tracked(robot, ramp_log, kind):
     t, q, qd, tau, ext = ramp_log
     est = observers(robot)[kind].run(q, qd, tau, t)
@@ -246,6 +245,42 @@ def test_kalman_tuning_helpers(robot):
     assert np.isclose((qw / (r_p * DT)) ** 0.25, np.sqrt(2) / tau)
 
 
+def test_kalman_tuning_gives_the_per_joint_time_constants(robot):
+    """kalman_tuning (section 3.3.2): the full n-joint steady-state Riccati solution at the
+    tuning pose has the requested per-joint time constants, independently of r_qd; a q_p
+    below the coupling floor is warned about."""
+    taus = np.array([0.01, 0.02, 0.02, 0.04, 0.05, 0.08])
+    for r_qd, q_ref in ((1e-6, None), (1e-4, np.array([0, -1.2, 1.0, -1.0, 1.2, 0]))):
+        kw = O.kalman_tuning(robot, taus, r_qd=r_qd, q_ref=q_ref)
+        got = O.kalman_time_constants(robot, kw["q_omega"], kw["r_qd"], kw["q_p"], dt=kw["dt"], q_ref=q_ref)
+        np.testing.assert_allclose(got, taus, rtol=0.05)
+    # first-order regime: q_omega ~ q_p / tau^2 (continuous-time limit), within the discretisation
+    np.testing.assert_allclose(kw["q_omega"] * taus**2 / kw["q_p"], 1.0, rtol=0.1)
+    with pytest.warns(UserWarning, match="below"):
+        kw0 = O.kalman_tuning(robot, 0.02, q_p=0.0)
+    # with the gain set by R_p alone the coupled filter misses the time constants badly
+    got0 = O.kalman_time_constants(robot, kw0["q_omega"], kw0["r_qd"], kw0["q_p"])
+    assert np.max(np.abs(got0 / 0.02 - 1)) > 0.2
+
+
+def test_kalman_tuning_riccati_solver_matches_scipy(robot):
+    from scipy.linalg import solve_discrete_are
+
+    from mbcd.observers.kalman import _filter_dare
+
+    n, dt = 6, 1e-3
+    M = robot.mass_matrix(np.zeros(n))
+    I, Z = np.eye(n), np.zeros((n, n))
+    Phi = np.block([[I, dt * I], [Z, I]])
+    C = np.hstack([I, Z])
+    for qw, qp, rq in ((5e3, 2.0, 1e-6), (1e2, 0.0, 1e-4)):
+        Qd = np.block([[np.eye(n) * (qp * dt + qw * dt**3 / 3), np.eye(n) * qw * dt**2 / 2],
+                       [np.eye(n) * qw * dt**2 / 2, np.eye(n) * qw * dt]])
+        R = M @ M.T * rq
+        ref = solve_discrete_are(Phi.T, C.T, Qd, R)
+        np.testing.assert_allclose(_filter_dare(Phi, C, Qd, R), ref, rtol=1e-7, atol=1e-12 * np.abs(ref).max())
+
+
 def test_kalman_exact_discretisation_matches_closed_form(robot):
     obs = O.KalmanDisturbanceObserver(robot, q_omega=np.arange(1, 7) * 10.0, q_p=0.5, dt=2e-3)
     n, dt = 6, 2e-3
@@ -293,8 +328,7 @@ def test_step_hold_policy(robot, step_log):
         assert obs.status == O.StepStatus.initialized
 
 
-@pytest.mark.parametrize("kind", [pytest.param("kalman", marks=pytest.mark.xfail(strict=True, reason="known issue: kalman_tuning's per-joint "
-                 "time constant ignores the coupling of R_p = M R_qd M^T; the filter itself matches a numpy KF")), "ndob", "smo", "momentum"])
+@pytest.mark.parametrize("kind", ["kalman", "ndob", "smo", "momentum"])
 def test_jump_in_dt_does_not_blow_up(robot, step_log, kind):
     t, q, qd, tau, ext = step_log
     obs = observers(robot)[kind]
@@ -410,3 +444,45 @@ def test_no_drift_over_10_minutes(robot):
         last = np.max(np.abs(est[-minute:]))
         assert last < 0.05, f"{kind}: residual {last} N*m in the last minute"
         assert last < 2 * first + 1e-6, f"{kind}: drift {first} -> {last}"
+
+
+def test_residual_on_the_real_ur10e_is_the_low_passed_model_error(ur10e_data):
+    """Real UR10e (paper's logs): model identified by SDP on the 30 s run (rows 635-3510,
+    Table 2 drive gains), momentum and Kalman observers at 100 Hz (time constant 0.1 s) on
+    the static hold p1 and on 20 s of the moving 50 s run (not used for the fit).
+
+    Bound: collision-free, the residual is the model's torque error e = ID(q, qd, qdd) - K i
+    (eq. 13) through the observer's first-order lag, whose gain is <= 1 at every frequency,
+    so per joint RMS(residual) <= RMS(e) on the same samples (qdd: central difference, 0 at
+    rest). On the moving run the observers must also beat the controller's own estimate of
+    eq. 38, diag(K)(i_target - i) (benchmarks/observers_real.py: they do on every joint)."""
+    from mbcd.identification import identify
+    from mbcd.io import read_ur31
+
+    K = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
+    fit_log = read_ur31(ur10e_data / "identification_data" / "ur-20_02_10-30sec_12harm.csv", rows="635:3510",
+                        drive_gains=K)
+    model, _ = identify(ur10e(), fit_log, method="sdp", drive_gains=K)
+    r = model.robot()
+    static = read_ur31(ur10e_data / "validation_data" / "ur-20_01_17-p1.csv", drive_gains=K)
+    moving = read_ur31(ur10e_data / "identification_data" / "ur-20_02_12-50sec_12harm.csv", rows="355:2355",
+                       drive_gains=K)
+    for name, log in (("p1", static), ("50sec", moving)):
+        settled = log.t - log.t[0] >= 0.5  # 5 time constants
+        qdd = np.zeros_like(log.qd) if name == "p1" else np.gradient(log.qd, log.t, axis=0)
+        e = r.inverse_dynamics(log.q, log.qd, qdd) - log.tau
+        e_rms = np.sqrt(np.mean(e[settled] ** 2, axis=0))
+        eq38 = O.residual_summary(O.current_estimate(log.i_target, log.current, K)[settled])["rms"]
+        for kind, kw in (("momentum", dict(gain=10.0)),
+                         ("kalman", dict(time_constant=0.1, dt=0.01, q_ref=log.q[0]))):
+            est = O.make_observer(kind, r, **kw).run(log)
+            rms = O.residual_summary(est[settled])["rms"]
+            assert np.all(rms <= e_rms * 1.001), f"{name} {kind}: {rms} > model error {e_rms}"
+            if name == "p1":
+                # at rest the error is nearly constant (gravity, offsets, friction held within
+                # the stiction band) and a unit-DC-gain lag keeps its mean: edge effect
+                # tau/T * range < 0.05 N*m over the 8 s hold
+                d = np.abs(est[settled].mean(axis=0) - e[settled].mean(axis=0))
+                assert np.all(d < 0.05), f"{name} {kind}: mean differs from the static model error by {d}"
+            else:
+                assert np.all(rms < eq38), f"{name} {kind}: {rms} not below eq. 38's {eq38}"

@@ -5,10 +5,11 @@
 """
 from __future__ import annotations
 
-from .base import CoriolisMethod, DisturbanceObserver, StepStatus, check_inputs
+from .base import (CoriolisMethod, DisturbanceObserver, StepStatus, check_inputs, residual_summary,
+                   write_estimate_csv)
 from .direct import DirectObserver, current_estimate
 from .fdyn import FilteredDynamicsObserver
-from .kalman import (KalmanDisturbanceObserver, disturbance_intensity, kalman_tuning,
+from .kalman import (KalmanDisturbanceObserver, disturbance_intensity, kalman_time_constants, kalman_tuning,
                      unmodelled_torque_intensity, velocity_noise_variance)
 from .momentum import MomentumObserver, PolePlacementObserver, pole_placement_gain
 from .ndob import (InertiaBounds, NonlinearDisturbanceObserver, inertia_bounds, ndob_gain_analytic,
@@ -58,7 +59,7 @@ __all__ = [
     "KINDS", "make_observer", "DisturbanceObserver", "StepStatus", "CoriolisMethod", "check_inputs",
     "MomentumObserver", "PolePlacementObserver", "pole_placement_gain", "FilteredDynamicsObserver",
     "SlidingModeObserver", "smo_tuning", "NonlinearDisturbanceObserver", "InertiaBounds", "inertia_bounds",
-    "ndob_gain_analytic", "ndob_gain_lmi", "KalmanDisturbanceObserver", "kalman_tuning",
+    "ndob_gain_analytic", "ndob_gain_lmi", "KalmanDisturbanceObserver", "kalman_tuning", "kalman_time_constants",
     "disturbance_intensity", "velocity_noise_variance", "unmodelled_torque_intensity", "DirectObserver",
-    "current_estimate",
+    "current_estimate", "residual_summary", "write_estimate_csv",
 ]

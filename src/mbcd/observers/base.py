@@ -159,3 +159,27 @@ class DisturbanceObserver:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(robot={self.robot.name!r}, n={self.n})"
+
+
+def residual_summary(tau_d) -> dict:
+    """Per-joint ``max`` (max |tau_d|) and ``rms`` of a disturbance estimate (N, n) in N*m:
+    on a collision-free run the residual is the model error (section 3.4)."""
+    a = np.asarray(tau_d, float)
+    if a.ndim != 2 or a.shape[0] == 0:
+        raise ValueError(f"tau_d has shape {a.shape}; expected (N, n) with N >= 1")
+    return {"max": np.max(np.abs(a), axis=0), "rms": np.sqrt(np.mean(a * a, axis=0))}
+
+
+def write_estimate_csv(path, t, tau_d, *, overwrite: bool = False):
+    """Write ``t`` (s) and ``tau_d1..n`` (N*m) as a CSV with a header row, atomically
+    (refuses to replace an existing file unless ``overwrite``). Returns the path."""
+    from ..io.atomic import atomic_write
+
+    t = np.asarray(t, float)
+    a = np.asarray(tau_d, float)
+    if a.ndim != 2 or t.shape != (a.shape[0],):
+        raise ValueError(f"t {t.shape} and tau_d {a.shape} do not match; expected (N,) and (N, n)")
+    header = ",".join(["t"] + [f"tau_d{j + 1}" for j in range(a.shape[1])])
+    with atomic_write(path, overwrite=overwrite, newline="") as f:
+        np.savetxt(f, np.column_stack([t, a]), delimiter=",", header=header, comments="", fmt="%.17g")
+    return path
