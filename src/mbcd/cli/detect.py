@@ -7,20 +7,42 @@ from typing import List, Optional
 
 import typer
 
-#: observer tuning options of the CLI -> keyword of make_observer
-_TUNING = ("gain", "beta", "cutoff", "time_constant", "s")
+#: threshold schemes of ``mbcd thresholds --scheme``
+_SCHEMES = ("static", "time-varying", "friction-aware")
 
 
-def _settling_time(obs) -> Optional[float]:
-    """5 time constants of the observer, s, when it exposes one (else None)."""
+def _settling_time(obs, tuning: Optional[dict] = None) -> Optional[float]:
+    """5 time constants of the observer, s: its own ``time_constant`` when it exposes one,
+    else from the tuning (1/gain, 1/beta, 1/cutoff in s, or time_constant); None if unknown."""
     import numpy as np
 
     tc = getattr(obs, "time_constant", None)
     if callable(tc):
         tc = tc()
     if tc is None:
+        # rates (1/s, rad/s) as tuned, else as the observer holds them (e.g. NDOB's default beta)
+        given = {**{k: getattr(obs, k, None) for k in ("beta", "cutoff")}, **(tuning or {})}
+        for key in ("gain", "beta", "cutoff"):
+            if given.get(key) is not None:
+                tc = 1.0 / np.asarray(given[key], float)
+                break
+        else:
+            tc = given.get("time_constant")
+    if tc is None:
         return None
     return 5.0 * float(np.max(np.asarray(tc, float)))
+
+
+def _tuning(**opts) -> dict:
+    """The tuning options the user gave (None: not given)."""
+    return {k: v for k, v in opts.items() if v is not None}
+
+
+def _motion(log):
+    """qd (rad/s) and causal qdd (rad/s^2) of a log, for time-varying bounds."""
+    from mbcd.detection import causal_acceleration
+
+    return log.qd, causal_acceleration(log.t, log.qd)
 
 
 def _read_runs(data: List[str], format: Optional[str], rows: Optional[str], drive_gains):
@@ -34,16 +56,22 @@ def _read_runs(data: List[str], format: Optional[str], rows: Optional[str], driv
 
 
 def thresholds_cmd(
+    ctx: typer.Context,
     model: Path = typer.Option(..., "--model", help="identified model JSON (mbcd identify)"),
     observer: str = typer.Option("momentum", "--observer", help="momentum | ndob | smo | kalman | fdyn"),
     gain: Optional[float] = typer.Option(None, "--gain", help="momentum observer gain, 1/s"),
     beta: Optional[float] = typer.Option(None, "--beta", help="NDOB convergence rate, 1/s"),
     cutoff: Optional[float] = typer.Option(None, "--cutoff", help="fdyn cut-off, rad/s"),
     time_constant: Optional[float] = typer.Option(None, "--time-constant", help="smo/kalman time constant, s"),
-    data: List[str] = typer.Option(..., "--data", help="collision-free runs, each FILE or FILE@A:B"),
+    data: List[str] = typer.Option(..., "--data", help="collision-free runs, each FILE or FILE@A:B "
+                                                       "(--data RUN1 RUN2 ... or --data RUN1 --data RUN2)"),
     format: Optional[str] = typer.Option(None, "--format", help="log format (ur31, csv, parquet)"),
     rows: Optional[str] = typer.Option(None, "--rows", help="A:B rows for every run without its own"),
     margin: float = typer.Option(0.1, "--margin", help="relative widening of the observed band"),
+    scheme: str = typer.Option("static", "--scheme",
+                               help="static (constant bounds) | time-varying (bounds grow with |qd|, |qdd|, "
+                                    "near reversal; LP fit) | friction-aware (band of the moving samples, "
+                                    "widened at rest by the model's Coulomb friction fc)"),
     min_duration: int = typer.Option(1, "--min-duration", help="samples beyond a bound before an event"),
     out: Path = typer.Option(..., "--out", help="thresholds JSON to write"),
     overwrite: bool = typer.Option(False, "--overwrite"),
@@ -52,41 +80,53 @@ def thresholds_cmd(
     """Fit static collision thresholds from collision-free runs (section 3.4)."""
     from rich.progress import Progress
 
-    from mbcd.detection import Run, StaticThresholds, model_identity, observer_identity
-    from mbcd.errors import MbcdError
+    from mbcd.detection import Run, StaticThresholds, TimeVaryingThresholds, model_identity, observer_identity
+    from mbcd.errors import InputError, MbcdError
     from mbcd.identification.model import IdentifiedModel
     from mbcd.observers import make_observer
 
     from .common import err_console, print_json
 
     try:
+        if scheme not in _SCHEMES:
+            raise InputError(f"--scheme is '{scheme}'; expected one of {', '.join(_SCHEMES)}")
         im = IdentifiedModel.from_json(model)
         robot = im.robot()
-        tuning = {k: v for k, v in dict(gain=gain, beta=beta, cutoff=cutoff, time_constant=time_constant).items()
-                  if v is not None}
+        tuning = _tuning(gain=gain, beta=beta, cutoff=cutoff, time_constant=time_constant)
         obs = make_observer(observer, robot, **tuning)
-        settle = _settling_time(obs)
-        logs = _read_runs(data, format, rows, im.drive_gains if format == "ur31" else None)
+        settle = _settling_time(obs, tuning)
+        # `--data RUN1 RUN2 ...`: the runs after the first arrive as extra arguments
+        logs = _read_runs([*data, *ctx.args], format, rows, im.drive_gains if format == "ur31" else None)
         runs = []
         with Progress(transient=True, console=err_console) as progress:
             task = progress.add_task("observer", total=len(logs))
             for path, log in logs:
-                runs.append(Run(obs.run(log), log.t, source=path, first_row=(log.meta.get("rows") or [1])[0]))
+                qd, qdd = _motion(log) if scheme != "static" else (None, None)
+                runs.append(Run(obs.run(log), log.t, qd, qdd, source=path,
+                                first_row=(log.meta.get("rows") or [1])[0]))
                 progress.advance(task)
-        thr = StaticThresholds.fit(runs, margin=margin, settling_time=settle, min_duration=min_duration,
-                                   model={**model_identity(im.robot_name, im.standard),
-                                          "path": str(Path(model).resolve())},
-                                   observer=observer_identity(observer, tuning))
+        ident = dict(margin=margin, settling_time=settle, min_duration=min_duration,
+                     model={**model_identity(im.robot_name, im.standard), "path": str(Path(model).resolve())},
+                     observer=observer_identity(observer, tuning))
+        if scheme == "static":
+            thr = StaticThresholds.fit(runs, **ident)
+        elif scheme == "time-varying":
+            thr = TimeVaryingThresholds.fit(runs, **ident)
+        else:
+            thr = TimeVaryingThresholds.fit_friction_aware(runs, im.friction["fc"], **ident)
         thr.to_json(out, overwrite=overwrite)
-    except MbcdError as exc:
+    except (MbcdError, ValueError) as exc:
         err_console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
-    summary = {"out": str(out), "lower": thr.lower, "upper": thr.upper, "runs": len(runs),
+    lower, upper = (thr.lower, thr.upper) if scheme == "static" else (thr.lower0, thr.upper0)
+    summary = {"out": str(out), "scheme": scheme, "lower": lower, "upper": upper, "runs": len(runs),
                "settling_time": settle}
     if as_json:
         print_json(summary)
     else:
-        for j, (lo, up) in enumerate(zip(thr.lower, thr.upper)):
+        if scheme != "static":
+            typer.echo("base bounds l0, u0 (the time-varying terms widen them with |qd|, |qdd| and near rest):")
+        for j, (lo, up) in enumerate(zip(lower, upper)):
             typer.echo(f"joint {j + 1}: [{lo:+.3f}, {up:+.3f}] N*m")
         typer.echo(f"wrote {out}")
 
@@ -97,35 +137,57 @@ def detect_cmd(
                                          help="identified model (default: the one stored in THR.json)"),
     data: str = typer.Option(..., "--data", help="run to check: FILE or FILE@A:B"),
     format: Optional[str] = typer.Option(None, "--format"),
+    observer: Optional[str] = typer.Option(None, "--observer",
+                                           help="refuse unless THR.json was fitted on this observer"),
+    gain: Optional[float] = typer.Option(None, "--gain", help="with --observer: expected momentum gain, 1/s"),
+    beta: Optional[float] = typer.Option(None, "--beta", help="with --observer: expected NDOB beta, 1/s"),
+    cutoff: Optional[float] = typer.Option(None, "--cutoff", help="with --observer: expected fdyn cut-off, rad/s"),
+    time_constant: Optional[float] = typer.Option(None, "--time-constant",
+                                                  help="with --observer: expected smo/kalman time constant, s"),
     rearm: bool = typer.Option(False, "--rearm", help="report every excursion, not only the first"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="draw estimates, bounds and events to this PNG"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --plot file"),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Detect collisions in a run with the observer and bounds stored in THR.json."""
     from mbcd.detection import load_thresholds, parameters_hash
-    from mbcd.errors import MbcdError
+    from mbcd.errors import InputError, MbcdError
+    from mbcd.io.atomic import check_writable
     from mbcd.identification.model import IdentifiedModel
     from mbcd.observers import make_observer
 
     from .common import err_console, print_json
 
     try:
+        if plot is not None:
+            check_writable(plot, overwrite)  # fail before the work, not after it
         thr = load_thresholds(thresholds)
-        im = IdentifiedModel.from_json(model or Path((thr.model or {}).get("path", "")))
+        model_path = model or (thr.model or {}).get("path")
+        if not model_path:
+            raise InputError("the thresholds name no model file; expected --model MODEL.json (the identified model "
+                             "they were fitted with)", file=thresholds)
+        im = IdentifiedModel.from_json(Path(model_path))
+        tuning = _tuning(gain=gain, beta=beta, cutoff=cutoff, time_constant=time_constant)
+        if tuning and observer is None:
+            raise InputError("observer tuning options need --observer; the observer is taken from THR.json",
+                             file=thresholds)
+        # refuse bounds set for another robot, model or observer (section 3.4: bounds depend on them)
         thr.check_compatible(robot=im.robot_name, parameters_hash=parameters_hash(im.standard),
-                             n_joints=im.n_joints)
+                             n_joints=im.n_joints, observer_kind=observer,
+                             tuning=tuning if observer is not None else None)
+        if not thr.observer:
+            raise InputError("the thresholds name no observer; expected a file written by `mbcd thresholds`",
+                             file=thresholds)
         obs = make_observer(thr.observer["kind"], im.robot(), **thr.observer["tuning"])
         (path, log), = _read_runs([data], format, None, im.drive_gains if format == "ur31" else None)
+        if log.n_joints != thr.n_joints:
+            raise InputError(f"the run has {log.n_joints} joints; the thresholds are for {thr.n_joints}", file=path)
         tau_d = obs.run(log)
-        res = thr.detect(tau_d, log.t, rearm=rearm, source=path)
+        qd, qdd = _motion(log)
+        res = thr.detect(tau_d, log.t, qd=qd, qdd=qdd, rearm=rearm, source=path)
         if plot is not None:
-            from mbcd.report.detection_plot import plot_detection
-
-            lab = thr.observer["kind"]
-            plot_detection(log.t, {lab: thr.prefilter(tau_d, log.t)}, {lab: thr.bounds()},
-                           {lab: [(e.time, j) for e in res.events for j in e.joints]},
-                           collision=log.collision, path=plot)
-    except MbcdError as exc:
+            _save_plot(plot, overwrite, log, tau_d, thr, res, qd, qdd, path)
+    except (MbcdError, ValueError) as exc:
         err_console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
     out = res.to_dict()
@@ -135,7 +197,27 @@ def detect_cmd(
         typer.echo("collision detected at t = %.4f s" % out["first_time"] if out["detected"] else "no collision")
 
 
+def _save_plot(plot: Path, overwrite: bool, log, tau_d, thr, res, qd, qdd, source) -> None:
+    """Figure like the paper's Figures 7-8 (estimates, bounds, events), written atomically."""
+    import matplotlib.pyplot as plt
+
+    from mbcd.detection import TimeVaryingThresholds
+    from mbcd.io.atomic import atomic_path
+    from mbcd.report.detection_plot import plot_detection
+
+    lab = thr.observer["kind"] if thr.observer else "tau_d"
+    bounds = thr.bounds(qd, qdd) if isinstance(thr, TimeVaryingThresholds) else thr.bounds()
+    fig = plot_detection(log.t, {lab: thr.prefilter(tau_d, log.t)}, {lab: bounds},
+                         {lab: [(e.time, j) for e in res.events for j in e.joints]},
+                         collision=log.collision, title=f"{Path(source).name}: {lab}")
+    try:
+        with atomic_path(plot, overwrite) as tmp:  # the temporary name has no extension: say the format
+            fig.savefig(tmp, format=(plot.suffix.lstrip(".") or "png").lower(), dpi=120)
+    finally:
+        plt.close(fig)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``thresholds`` and ``detect`` to the mbcd app."""
-    app.command("thresholds")(thresholds_cmd)
+    app.command("thresholds", context_settings={"allow_extra_args": True})(thresholds_cmd)
     app.command("detect")(detect_cmd)

@@ -456,6 +456,59 @@ class TimeVaryingThresholds(_Base):
         return cls(lo0, up0, ucoef, lcoef, reversal_velocity=float(reversal_velocity), margin=float(margin),
                    min_duration=int(min_duration), model=model, observer=observer, filter=filter, fit_info=info)
 
+    @classmethod
+    def fit_friction_aware(cls, runs, coulomb, *, margin: float = DEFAULT_MARGIN,
+                           reversal_velocity: float = DEFAULT_REVERSAL_VELOCITY,
+                           settling_time: float | None = None, min_duration: int = 1,
+                           model: dict | None = None, observer: dict | None = None,
+                           filter: dict | None = None) -> "TimeVaryingThresholds":
+        """Static bounds where the joint moves, widened at rest by the model's Coulomb friction.
+
+        A joint at rest or reversing (|qd_i| below the model's smooth-sign velocity) holds any
+        friction torque in about [-fc_i, fc_i] (stiction), while the model's
+        ``fc tanh(qd / v_s)`` puts it at 0 there: the estimate of a held joint sits anywhere in
+        that band, in poses and after motions the fit runs cannot all cover. So, per joint,
+        ``lo_i``/``hi_i`` are the extremes of tau_d over the samples with |qd_i| > v0 (all
+        samples if the joint never moves), widened by ``margin * h_i`` (module docstring), and
+
+            upper_i(t) = hi_i + margin h_i + fc_i exp(-|qd_i| / v0)
+            lower_i(t) = lo_i - margin h_i - fc_i exp(-|qd_i| / v0)
+
+        ``coulomb`` fc (n,) N*m: the identified model's Coulomb coefficients (eq. 1, not fitted
+        here); ``reversal_velocity`` v0 rad/s. Each run needs tau_d, t and qd (:class:`Run`).
+        Stored and evaluated as a time-varying bound (reversal term only, C++ detector)."""
+        if not (margin >= 0 and math.isfinite(margin)):
+            raise InputError(f"margin {margin!r} is not a finite number >= 0; expected e.g. 0.1 for 10 %")
+        if not (reversal_velocity > 0 and math.isfinite(reversal_velocity)):
+            raise InputError(f"reversal velocity {reversal_velocity!r} rad/s; expected a finite number > 0")
+        rs = _as_runs(runs)
+        n = _check_runs(rs, settling_time)
+        fc = np.asarray(coulomb, float).reshape(-1)
+        if fc.shape != (n,) or not np.all(np.isfinite(fc)) or np.any(fc < 0):
+            raise InputError(f"Coulomb coefficients {fc.tolist()} N*m; expected {n} finite values >= 0, one per joint")
+        for r in rs:
+            if r.qd is None:
+                raise InputError("friction-aware thresholds need qd for every run; expected Run(tau_d, t, qd)",
+                                 file=r.source)
+        X = np.vstack([r.tau_d for r in rs])
+        V = np.abs(np.vstack([r.qd for r in rs]))
+        lo, hi = np.empty(n), np.empty(n)
+        moving = V > reversal_velocity
+        for i in range(n):
+            x = X[moving[:, i], i] if moving[:, i].any() else X[:, i]
+            lo[i], hi[i] = x.min(), x.max()
+        _degenerate(lo, hi, rs)
+        lower0, upper0, _ = _range_bounds(lo, hi, margin)
+        coef = np.zeros((3, n))
+        coef[2] = fc
+        info = {"runs": [{"source": r.source, "samples": int(r.t.size), "duration": r.duration} for r in rs],
+                "observed_min": X.min(axis=0).tolist(), "observed_max": X.max(axis=0).tolist(),
+                "moving_min": lo.tolist(), "moving_max": hi.tolist(), "settling_time": settling_time,
+                "terms": ["reversal"], "scheme": "friction_aware", "coulomb": fc.tolist()}
+        return cls(lower0, upper0, coef, coef.copy(), reversal_velocity=float(reversal_velocity),
+                   margin=float(margin), min_duration=int(min_duration), model=model, observer=observer,
+                   filter=filter, fit_info=info)
+
     def to_dict(self) -> dict:
         d = self._header()
         d.update(lower0=self.lower0.tolist(), upper0=self.upper0.tolist(),

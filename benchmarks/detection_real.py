@@ -1,0 +1,309 @@
+"""Global collision thresholds on the real UR10e (paper section 3.4; issue #6, "On the real UR10e").
+
+    python benchmarks/detection_real.py [--json benchmarks/results/detection_real.json]
+
+Every log of ``../shared/datasets/ur10e`` is collision-free. The model is the SDP model
+identified on ``ur-20_02_10-30sec_12harm.csv`` rows 635-3510 with Table 2's drive gains
+(as benchmarks/identification.py). Thresholds are fitted on the static holds
+``validation_data/p1..p5`` and the moving runs ``30sec_12harm`` and ``20sec_{5,7,8,10,12}harm``,
+and tested on runs left out of the fit: ``40sec_12harm``, ``50sec_12harm``, ``14harm50sec``,
+``15harm50sec``. The two ``Load`` runs carry a 2.805 kg payload the model does not know: a
+constant external load, so alarms there are reported separately (they are correct
+detections of an unmodelled load, not false alarms of the collision-free robot).
+
+Rows used (:func:`segment`): every row of the file where the robot holds or moves (the
+holds before the trajectory start are included), minus the first ``SKIP`` s after the
+observer starts (its initialisation transient, >= 5 time constants) and minus the program
+-end stop and everything after it. The stop is the row with the largest one-sample jump
+of the measured velocity (it reproduces the rows the data set's README gives: 3472, 2289,
+4437, 5079); the controller's current transient starts up to one sample before it
+(``20sec_7harm``: target current jumps at row 2448, velocity at 2449), so rows from one
+sample before the snap on are dropped. ``15harm50secLoad`` rows 2-10 are not samples
+(time jumps back) and its last line is truncated: rows 11-6106 are read.
+
+Why the paper's 10 % is not enough here, and the fix. With static bounds and a 10 % margin the
+momentum observer raises false alarms on held-out runs, each on a joint at rest or barely
+moving (|qd_j| <= 0.05 rad/s): joint 4 held after the move to the start pose
+(40sec_12harm), joint 4 almost stopped while the arm still moves (14harm50sec), joint 3 at
+the start of the move (15harm50sec). A joint at rest holds any friction torque in about
++-fc (stiction) while the model's fc tanh(qd/v_s) puts it at 0, so the estimate of a held
+joint sits anywhere in that band, in poses and after motions the fit runs do not all cover.
+Two remedies a user can apply without looking at the test runs:
+
+1. Friction-aware bounds (``TimeVaryingThresholds.fit_friction_aware``): the static band of
+   the samples where the joint moves (|qd_i| > v0 = 0.05 rad/s, the library's default
+   reversal velocity), widened by the 10 % margin, plus the identified model's own Coulomb
+   coefficient fc_i times exp(-|qd_i|/v0) at rest. Nothing is fitted to the test runs: fc
+   comes from identification.
+2. A margin from leave-one-run-out cross-validation on the fit runs (:func:`loo_margin`):
+   leave each fit run out, fit on the rest with margin 0, and take the largest excess of the
+   left-out run over those bounds in units of the half-range h_i (the unit of the margin
+   rule in mbcd.detection.thresholds), rounded up to 0.05, at least 0.10. It answers "how much
+   wider than the band seen is the band of a run not seen" from the fit data alone.
+
+Both are compared below with the static and the LP time-varying (Sotoudehnejad-style qd/qdd/
+reversal terms) bounds, for the momentum observer (L = 20 and 10 /s: time constants of 5 and
+10 samples at 100 Hz), NDOB (beta = 20 /s) and the controller's estimate of eq. 38,
+K (i_target - i), fitted on the same rows.
+
+Result (benchmarks/results/detection_real.json): friction-aware bounds with the paper's
+10 % margin give zero false alarms on the 3.4 min of held-out runs for every observer, with
+a mean band on those runs narrower than the static bounds with the cross-validated margin
+(momentum L = 20 /s: 24 38 13 4.1 4.1 2.9 N*m against 35 51 18 5.9 8.8 7.9). The
+cross-validated margin (0.65 for the static momentum bounds) is conservative: it is set by
+the most aggressive fit run (20sec_12harm, joint 2) and by the wrist joints held at rest.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, write_json  # noqa: E402
+
+from mbcd.detection import Run, StaticThresholds, TimeVaryingThresholds, causal_acceleration  # noqa: E402
+from mbcd.identification import identify  # noqa: E402
+from mbcd.io import read_ur31  # noqa: E402
+from mbcd.observers import current_estimate, make_observer  # noqa: E402
+from mbcd.robots import ur10e  # noqa: E402
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "ur10e"
+#: Table 2 drive gains, N*m/A
+K = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
+ID_FILE, ID_ROWS = "identification_data/ur-20_02_10-30sec_12harm.csv", "635:3510"
+SKIP = 0.5  # s dropped after the observer starts: >= 5 time constants of every observer below
+
+_V, _I = "validation_data/ur-20_01_17-", "identification_data/ur-20_02_"
+FIT = {**{f"p{k}": (f"{_V}p{k}.csv", None) for k in range(1, 6)},
+       "30sec_12harm": (f"{_I}10-30sec_12harm.csv", None),
+       "20sec_12harm": (f"{_I}05-20sec_12harm.csv", None),
+       "20sec_8harm": (f"{_I}05-20sec_8harm.csv", None),
+       "20sec_10harm": (f"{_I}06-20sec_10harm.csv", None),
+       "20sec_5harm": (f"{_I}06-20sec_5harm.csv", None),
+       "20sec_7harm": (f"{_I}10-20sec_7harm.csv", None)}
+TEST = {"40sec_12harm": (f"{_I}12-40sec_12harm.csv", None),
+        "50sec_12harm": (f"{_I}12-50sec_12harm.csv", None),
+        "14harm50sec": (f"{_I}19_14harm50sec.csv", None),
+        "15harm50sec": (f"{_I}19_15harm50sec.csv", None)}
+LOAD = {"14harm50secLoad": (f"{_I}19_14harm50secLoad.csv", None),
+        "15harm50secLoad": (f"{_I}19_15harm50secLoad.csv", "11:6106")}
+
+#: observers compared: label -> (kind, tuning); "eq38" is the controller's own estimate
+OBSERVERS = {"momentum L=20/s": ("momentum", {"gain": 20.0}),
+             "momentum L=10/s": ("momentum", {"gain": 10.0}),
+             "NDOB beta=20/s": ("ndob", {"beta": 20.0}),
+             "eq. 38 K(i_target - i)": ("eq38", {})}
+
+
+@dataclass
+class Segment:
+    name: str
+    log: object
+    k0: int          # first sample used (0-based in the log)
+    k1: int          # one past the last sample used
+    stop_row: int | None
+
+    @property
+    def rows(self) -> tuple[int, int]:
+        r0 = self.log.meta["rows"][0]
+        return r0 + self.k0, r0 + self.k1 - 1
+
+
+def program_stop(log) -> int:
+    """0-based sample of the program-end stop: the largest one-sample jump of measured qd."""
+    dq = np.linalg.norm(np.diff(log.qd, axis=0), axis=1)
+    return int(np.argmax(dq)) + 1
+
+
+def segment(name: str, log, hold: bool) -> Segment:
+    """Rows where the robot holds or moves: drop SKIP s after the start and the stop onwards."""
+    k0 = int(np.searchsorted(log.t, log.t[0] + SKIP))
+    if hold:
+        return Segment(name, log, k0, log.t.size, None)
+    ks = program_stop(log)
+    return Segment(name, log, k0, ks - 1, log.meta["rows"][0] + ks)
+
+
+def load_runs(data: Path = DATA) -> dict:
+    """name -> Segment for the fit, test and load runs."""
+    out = {}
+    for name, (f, rows) in {**FIT, **TEST, **LOAD}.items():
+        log = read_ur31(data / f, rows=rows, drive_gains=K)
+        out[name] = segment(name, log, hold=name.startswith("p"))
+    return out
+
+
+def identified_model(data: Path = DATA):
+    log = read_ur31(data / ID_FILE, rows=ID_ROWS, drive_gains=K)
+    model, _ = identify(ur10e(), log, method="sdp", drive_gains=K)
+    return model
+
+
+def estimates(model, segs: dict, kind: str, tuning: dict) -> dict:
+    """name -> Run(tau_d, t, qd, qdd) over the segment (the observer runs over the whole log)."""
+    obs = None if kind == "eq38" else make_observer(kind, model.robot(), **tuning)
+    out = {}
+    for name, s in segs.items():
+        L = s.log
+        td = current_estimate(L.i_target, L.current, K) if obs is None else obs.run(L)
+        qdd = causal_acceleration(L.t, L.qd)
+        sl = slice(s.k0, s.k1)
+        out[name] = Run(td[sl], L.t[sl], L.qd[sl], qdd[sl], source=name, first_row=s.rows[0])
+    return out
+
+
+SCHEMES = ("static", "time-varying", "friction-aware")
+
+
+def fit(scheme: str, runs, margin: float, coulomb):
+    """Thresholds of ``scheme`` on ``runs``: StaticThresholds.fit, TimeVaryingThresholds.fit (LP),
+    or TimeVaryingThresholds.fit_friction_aware with the model's Coulomb coefficients (N*m)."""
+    if scheme == "static":
+        return StaticThresholds.fit(runs, margin=margin)
+    if scheme == "time-varying":
+        return TimeVaryingThresholds.fit(runs, margin=margin)
+    return TimeVaryingThresholds.fit_friction_aware(runs, coulomb, margin=margin)
+
+
+def bounds(thr, run: Run):
+    """(lower, upper) N*m over the run, (N, n) or (n,)."""
+    if isinstance(thr, TimeVaryingThresholds):
+        return thr.bounds(run.qd, run.qdd)
+    return thr.lower, thr.upper
+
+
+def _excess(thr, run: Run) -> float:
+    """Largest excess of run beyond thr in units of the fit's half-range h_i (the unit of the
+    margin), <= 0 when the run stays inside."""
+    fi = thr.fit_info
+    lo, hi = np.asarray(fi.get("moving_min", fi["observed_min"])), np.asarray(fi.get("moving_max", fi["observed_max"]))
+    h = 0.5 * (hi - lo)
+    lower, upper = bounds(thr, run)
+    return float(np.max(np.maximum((run.tau_d - upper) / h, (lower - run.tau_d) / h)))
+
+
+def loo_margin(scheme: str, runs: list[Run], coulomb=None) -> tuple[float, dict]:
+    """Leave-one-run-out margin: the largest relative excess of a left-out fit run over the
+    bounds (margin 0) fitted on the others, rounded up to 0.05, at least 0.10."""
+    per = {}
+    for k, r in enumerate(runs):
+        per[r.source] = _excess(fit(scheme, runs[:k] + runs[k + 1:], 0.0, coulomb), r)
+    need = max(per.values())
+    return max(0.10, math.ceil(need / 0.05 - 1e-9) * 0.05), per
+
+
+def false_alarms(thr, run: Run) -> list[dict]:
+    """Every separate excursion (rearm) of a collision-free run: time from the segment start,
+    file row, joints (1-based) and |qd| of those joints."""
+    res = thr.detect(run.tau_d, run.t, qd=run.qd, qdd=run.qdd, rearm=True)
+    out = []
+    for e in res.events:
+        out.append({"t": round(float(e.time - run.t[0]), 3), "row": int(run.first_row + e.sample),
+                    "joints": [j + 1 for j in e.joints],
+                    "abs_qd": [round(float(abs(run.qd[e.sample, j])), 4) for j in e.joints]})
+    return out
+
+
+def evaluate(model, segs: dict, label: str, kind: str, tuning: dict) -> dict:
+    runs = estimates(model, segs, kind, tuning)
+    fit_runs = [runs[n] for n in FIT]
+    fc = model.friction["fc"]
+    out = {"kind": kind, "tuning": tuning, "schemes": {}}
+    for scheme in SCHEMES:
+        m_loo, per = loo_margin(scheme, fit_runs, fc)
+        for margin, tag in ((0.10, "margin 0.10"), (m_loo, "LOO margin")):
+            thr = fit(scheme, fit_runs, margin, fc)
+            d = {"margin": margin, "false_alarms": {n: false_alarms(thr, runs[n]) for n in TEST},
+                 "load_alarms": {n: len(false_alarms(thr, runs[n])) for n in LOAD}}
+            if scheme == "static":
+                d["lower"], d["upper"] = thr.lower.tolist(), thr.upper.tolist()
+            else:
+                d["lower0"], d["upper0"] = thr.lower0.tolist(), thr.upper0.tolist()
+                d["upper_coef"], d["lower_coef"] = thr.upper_coef.tolist(), thr.lower_coef.tolist()
+            # mean band width over the held-out samples: what a collision has to exceed
+            widths = []
+            for n in TEST:
+                lo, up = bounds(thr, runs[n])
+                widths.append(np.broadcast_to(up - lo, runs[n].tau_d.shape))
+            d["mean_band_width_test"] = np.vstack(widths).mean(0).tolist()
+            if tag == "LOO margin":
+                d["loo_excess"] = per
+            out["schemes"][f"{scheme}, {tag}"] = d
+    return out
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", help="write the results to this JSON file")
+    ap.add_argument("--print", dest="print_json", metavar="FILE", help="only print the tables of a results JSON")
+    args = ap.parse_args(argv)
+    if args.print_json:
+        import json
+
+        payload = json.loads(Path(args.print_json).read_text())
+        print_tables(payload)
+        return payload
+    if not DATA.is_dir():
+        sys.exit(f"skipped: {DATA} not found")
+    t0 = time.perf_counter()
+    model = identified_model()
+    segs = load_runs()
+    res = {label: evaluate(model, segs, label, kind, tun) for label, (kind, tun) in OBSERVERS.items()}
+    sec = time.perf_counter() - t0
+    payload = {"machine": machine(), "seconds": sec, "skip_s": SKIP, "drive_gains": K.tolist(),
+               "segments": {n: {"rows": list(s.rows), "stop_row": s.stop_row,
+                                "seconds": float(s.log.t[s.k1 - 1] - s.log.t[s.k0])} for n, s in segs.items()},
+               "fit_runs": list(FIT), "test_runs": list(TEST), "load_runs": list(LOAD), "observers": res}
+    print_tables(payload)
+    print(f"\n{sec:.1f} s in all")
+    write_json(args.json, payload)
+    return payload
+
+
+def _fmt_bounds(lo, up) -> str:
+    return " ".join(f"[{a:+.2f}, {b:+.2f}]" for a, b in zip(lo, up))
+
+
+def print_tables(p: dict) -> None:
+    test_min = sum(p["segments"][n]["seconds"] for n in p["test_runs"]) / 60
+    print(f"Held-out collision-free runs: {', '.join(p['test_runs'])} ({test_min:.1f} min); "
+          f"fit: {', '.join(p['fit_runs'])}\n")
+    print("| observer | scheme | margin | false alarms per held-out run | mean band width on held-out runs, N*m "
+          "(joints 1-6) | alarms on Load runs (2.805 kg) |")
+    print("|---|---|---|---|---|---|")
+    for label, o in p["observers"].items():
+        for scheme, d in o["schemes"].items():
+            fa = " / ".join(str(len(d["false_alarms"][n])) for n in p["test_runs"])
+            la = " / ".join(str(v) for v in d["load_alarms"].values())
+            w = " ".join(f"{x:.1f}" for x in d["mean_band_width_test"])
+            print(f"| {label} | {scheme.split(',')[0]} | {d['margin']:.2f} | {fa} | {w} | {la} |")
+    print("\nStatic global bounds, leave-one-run-out margin, N*m per joint (lower / upper):\n")
+    print("| observer | margin | " + " | ".join(f"joint {j}" for j in range(1, 7)) + " |")
+    print("|---|---|" + "---|" * 6)
+    for label, o in p["observers"].items():
+        d = o["schemes"]["static, LOO margin"]
+        print(f"| {label} | {d['margin']:.2f} | " + " | ".join(
+            f"{a:+.2f} / {b:+.2f}" for a, b in zip(d["lower"], d["upper"])) + " |")
+    print("\nFriction-aware bounds, margin 0.10, N*m per joint: band of the moving samples (lower0 / upper0), "
+          "widened at rest by fc_i exp(-|qd_i|/0.05) on both sides:\n")
+    print("| observer | " + " | ".join(f"joint {j}" for j in range(1, 7)) + " |")
+    print("|---|" + "---|" * 6)
+    for label, o in p["observers"].items():
+        d = o["schemes"]["friction-aware, margin 0.10"]
+        print(f"| {label} | " + " | ".join(f"{a:+.2f} / {b:+.2f}" for a, b in zip(d["lower0"], d["upper0"])) + " |")
+    print("| at rest: + fc (identified) | " + " | ".join(f"{c:.2f}" for c in d["upper_coef"][2]) + " |")
+    print("\nFalse alarms with the paper's 10 % static margin (joint, |qd| of that joint, rad/s):")
+    for label, o in p["observers"].items():
+        for n, evs in o["schemes"]["static, margin 0.10"]["false_alarms"].items():
+            for e in evs:
+                print(f"  {label}: {n} row {e['row']} t={e['t']} s joints {e['joints']} |qd| {e['abs_qd']}")
+
+
+if __name__ == "__main__":
+    main()

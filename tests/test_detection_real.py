@@ -1,0 +1,191 @@
+"""Global thresholds on the real UR10e (issue #6, "On the real UR10e"): fitted on holds p1..p5
+and the 30sec/20sec runs, zero false alarms on the collision-free runs left out of the fit.
+
+The procedure (rows used, program-stop exclusion, leave-one-run-out margin) is the one of
+benchmarks/detection_real.py, imported from there so the test checks what the benchmark reports.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbcd.detection import StaticThresholds, TimeVaryingThresholds
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "detection_real.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    sys.path.insert(0, str(BENCH.parent))
+    spec = importlib.util.spec_from_file_location("detection_real", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["detection_real"] = mod  # dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def setup(bench, ur10e_data):
+    model = bench.identified_model(ur10e_data)
+    segs = bench.load_runs(ur10e_data)
+    return model, segs
+
+
+def test_segments_exclude_the_program_stop(bench, setup):
+    _, segs = setup
+    # the data set's README gives the stop rows of these runs
+    for name, row in (("30sec_12harm", 3472), ("20sec_8harm", 2289), ("40sec_12harm", 4437),
+                      ("50sec_12harm", 5079)):
+        s = segs[name]
+        assert s.stop_row == row
+        assert s.rows[1] == row - 2
+    # 15harm50secLoad: rows 2-10 are not samples, start at row 11 (+ the observer's skip)
+    assert segs["15harm50secLoad"].log.meta["rows"][0] == 11
+    assert all(s.rows[0] > 1 for s in segs.values())
+
+
+def _check_bounds(lo, up):
+    lo, up = np.asarray(lo), np.asarray(up)
+    assert lo.shape == up.shape == (6,)
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(up))
+    assert np.all(lo < 0) and np.all(up > 0) and np.all(lo < up)
+
+
+def test_static_global_thresholds_no_false_alarm_on_held_out_runs(bench, setup):
+    model, segs = setup
+    runs = bench.estimates(model, segs, "momentum", {"gain": 20.0})
+    fit_runs = [runs[n] for n in bench.FIT]
+    margin, per_run = bench.loo_margin("static", fit_runs)
+    assert set(per_run) == set(bench.FIT)
+    # the margin comes from the fit runs only; it is the paper's 5-10 % or larger, not absurd
+    assert 0.10 <= margin <= 1.0
+    thr = StaticThresholds.fit(fit_runs, margin=margin)
+    _check_bounds(thr.lower, thr.upper)
+    held_out_s = 0.0
+    for name in bench.TEST:
+        r = runs[name]
+        held_out_s += r.duration
+        res = thr.detect(r.tau_d, r.t, rearm=True)
+        assert not res.detected, f"false alarm on {name}: {res.to_dict()['events'][:3]}"
+    assert held_out_s > 180.0  # > 3 minutes of held-out collision-free motion and holds
+    # the static bounds hold the held-out estimates with the bound's own margin to spare on
+    # every joint (not a near miss by round-off)
+    worst = max(float(np.max(np.maximum(runs[n].tau_d - thr.upper, thr.lower - runs[n].tau_d)))
+                for n in bench.TEST)
+    assert worst < 0.0
+
+    # the controller's eq. 38 estimate fitted the same way: also no false alarm; its bounds
+    # are wider than the momentum observer's on the base joints (the model-based estimate
+    # removes the dynamics the current error still carries)
+    base = bench.estimates(model, segs, "eq38", {})
+    b_fit = [base[n] for n in bench.FIT]
+    m38, _ = bench.loo_margin("static", b_fit)
+    thr38 = StaticThresholds.fit(b_fit, margin=m38)
+    _check_bounds(thr38.lower, thr38.upper)
+    for name in bench.TEST:
+        assert not thr38.detect(base[name].tau_d, base[name].t, rearm=True).detected
+    width, width38 = thr.upper - thr.lower, thr38.upper - thr38.lower
+    assert np.all(width[:3] < width38[:3])
+
+
+def test_paper_margin_false_alarms_are_wrist_joints_at_rest(bench, setup):
+    """The cause the benchmark documents: with 10 % the alarms are on a joint that is at rest or
+    reversing (friction held by stiction, which tanh(qd/v_s) friction puts at 0)."""
+    model, segs = setup
+    runs = bench.estimates(model, segs, "momentum", {"gain": 20.0})
+    thr = StaticThresholds.fit([runs[n] for n in bench.FIT], margin=0.10)
+    alarms = [e for n in bench.TEST for e in bench.false_alarms(thr, runs[n])]
+    assert alarms, "expected the 10 % margin to be too tight on the real robot"
+    for e in alarms:
+        assert max(e["abs_qd"]) < 0.1, e
+
+
+def test_friction_aware_bounds_no_false_alarm_with_the_papers_margin(bench, setup):
+    """The fix for the joints at rest: the band of the moving samples with 10 % margin, plus the
+    identified Coulomb coefficient at rest. Zero false alarms on the held-out runs, and on
+    average over those runs a narrower band than the static bounds with the cross-validated margin."""
+    model, segs = setup
+    runs = bench.estimates(model, segs, "momentum", {"gain": 20.0})
+    fit_runs = [runs[n] for n in bench.FIT]
+    fc = model.friction["fc"]
+    thr = TimeVaryingThresholds.fit_friction_aware(fit_runs, fc, margin=0.10)
+    _check_bounds(thr.lower0, thr.upper0)
+    np.testing.assert_allclose(thr.upper_coef[2], fc)
+    np.testing.assert_allclose(thr.lower_coef[2], fc)
+    assert not thr.upper_coef[:2].any() and not thr.lower_coef[:2].any()
+    # at rest the C++ bound is the moving band widened by fc exactly
+    lo, up = thr.bounds(np.zeros((1, 6)), np.zeros((1, 6)))
+    np.testing.assert_allclose(up[0], thr.upper0 + fc, rtol=1e-12)
+    np.testing.assert_allclose(lo[0], thr.lower0 - fc, rtol=1e-12)
+    # even with margin 0 the samples at rest of the fit runs (not used for the band: the holds
+    # p1..p5 entirely) lie inside: fc accounts for what a held joint shows
+    thr0 = TimeVaryingThresholds.fit_friction_aware(fit_runs, fc, margin=0.0)
+    for r in fit_runs:
+        lo, up = thr0.bounds(r.qd, r.qdd)
+        rest = np.abs(r.qd) <= thr0.reversal_velocity
+        assert rest.any()
+        assert ((r.tau_d >= lo) & (r.tau_d <= up))[rest].all(), r.source
+    static = StaticThresholds.fit(fit_runs, margin=bench.loo_margin("static", fit_runs)[0])
+    w_fa, w_st = [], []
+    for name in bench.TEST:
+        r = runs[name]
+        res = thr.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, rearm=True)
+        assert not res.detected, f"false alarm on {name}: {res.to_dict()['events'][:3]}"
+        lo, up = thr.bounds(r.qd, r.qdd)
+        w_fa.append(up - lo)
+        w_st.append(np.broadcast_to(static.upper - static.lower, r.tau_d.shape))
+    assert np.all(np.vstack(w_fa).mean(0) < np.vstack(w_st).mean(0))
+
+
+@pytest.mark.slow
+def test_time_varying_global_thresholds_no_false_alarm(bench, setup):
+    model, segs = setup
+    runs = bench.estimates(model, segs, "momentum", {"gain": 20.0})
+    fit_runs = [runs[n] for n in bench.FIT]
+    margin, _ = bench.loo_margin("time-varying", fit_runs)
+    thr = TimeVaryingThresholds.fit(fit_runs, margin=margin)
+    _check_bounds(thr.lower0, thr.upper0)
+    assert np.all(thr.upper_coef >= 0) and np.all(thr.lower_coef >= 0)
+    for name in bench.TEST:
+        r = runs[name]
+        assert not thr.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, rearm=True).detected, name
+
+
+def test_friction_aware_fit_analytic_case():
+    """Synthetic run (no data set needed): joint 1 moves with tau_d in [-1, 3] N*m and rests with
+    tau_d = 2.5; joint 2 never moves. Bounds follow the documented rule exactly."""
+    from mbcd.detection import Run
+    from mbcd.errors import InputError
+
+    t = np.arange(400) * 0.01
+    qd = np.zeros((400, 2))
+    qd[:200, 0] = 0.5  # moving, then at rest
+    tau = np.zeros((400, 2))
+    tau[:200, 0] = np.linspace(-1.0, 3.0, 200)
+    tau[200:, 0] = 2.5
+    tau[:, 1] = np.linspace(-0.2, 0.2, 400)
+    run = Run(tau, t, qd, np.zeros_like(qd), source="synthetic")
+    fc = np.array([1.5, 0.7])
+    thr = TimeVaryingThresholds.fit_friction_aware([run], fc, margin=0.1, reversal_velocity=0.05)
+    # joint 1: band of the moving samples [-1, 3], h = 2 -> [-1.2, 3.2]; joint 2: all samples, h = 0.2
+    np.testing.assert_allclose(thr.lower0, [-1.2, -0.22], rtol=1e-12)
+    np.testing.assert_allclose(thr.upper0, [3.2, 0.22], rtol=1e-12)
+    lo, up = thr.bounds(np.array([[0.5, 0.0], [0.0, 0.0]]), np.zeros((2, 2)))
+    np.testing.assert_allclose(up, [[3.2 + 1.5 * np.exp(-10.0), 0.22 + 0.7], [3.2 + 1.5, 0.22 + 0.7]], rtol=1e-12)
+    np.testing.assert_allclose(lo, [[-1.2 - 1.5 * np.exp(-10.0), -0.22 - 0.7], [-1.2 - 1.5, -0.22 - 0.7]],
+                               rtol=1e-12)
+    assert not thr.detect(tau, t, qd=qd, qdd=np.zeros_like(qd)).detected
+    # JSON round trip keeps the scheme (a time-varying file the C++ detector evaluates)
+    from mbcd.detection.thresholds import _Base
+
+    back = _Base.from_json(thr.to_json())
+    assert back.fit_info["scheme"] == "friction_aware"
+    np.testing.assert_array_equal(back.upper_coef, thr.upper_coef)
+    with pytest.raises(InputError, match="Coulomb coefficients"):
+        TimeVaryingThresholds.fit_friction_aware([run], [1.0], margin=0.1)
+    with pytest.raises(InputError, match="need qd"):
+        TimeVaryingThresholds.fit_friction_aware([Run(tau, t)], fc)
