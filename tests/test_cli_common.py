@@ -70,3 +70,31 @@ def test_ur31_without_format_flag_is_refused_clearly(ur10e_data, tmp_path):
     src = ur10e_data / "identification_data" / "ur-20_02_10-30sec_12harm.csv"
     p = mbcd("convert", str(src), str(tmp_path / "x.csv"), check=False)
     assert p.returncode == 2 and "--format ur31" in p.stderr
+
+
+def test_info_summarises_a_ros2_bag(tmp_path):
+    """`mbcd info BAG`: topics with message counts and each JointState topic read as a log
+    (samples, joints in the robot's order, duration from the stamps)."""
+    pytest.importorskip("rosbags", reason="rosbags is not installed (pip install rosbags)")
+    from test_io_realrobot import UR_JOINTS, write_bag
+
+    N = 40
+    stamps = 1_700_000_000_000_000_000 + np.arange(N) * 2_000_000  # 500 Hz
+    rng = np.random.default_rng(3)
+    order = UR_JOINTS[::-1]  # the bag's own joint order differs from the robot's
+    bag = write_bag(tmp_path / "bag", stamps, order, rng.normal(size=(N, 6)), rng.normal(size=(N, 6)),
+                    rng.normal(size=(N, 6)), extra_topics=("/other_js",))
+    d = json.loads(mbcd("info", str(bag), "--robot", "ur10e", "--json").stdout)
+    assert d["topics"]["/joint_states"] == {"type": "sensor_msgs/msg/JointState", "messages": N}
+    assert set(d["joint_states"]) == {"/joint_states", "/other_js"}
+    s = d["joint_states"]["/joint_states"]
+    assert s["n_samples"] == N and s["n_joints"] == 6
+    assert s["duration"] == pytest.approx((N - 1) * 2e-3) and s["dt_median"] == pytest.approx(2e-3)
+    assert s["joint_names"] == UR_JOINTS and s["bag_joint_names"] == order
+    assert s["columns"] == ["q", "qd", "tau"] and s["time_source"] == "header.stamp"
+    # a .db3 file inside the bag, one topic, human-readable output
+    db3 = next(bag.glob("*.db3"))
+    out = mbcd("info", str(db3), "--topic", "/joint_states").stdout
+    assert "/joint_states" in out and f"{N} samples" in out and "shoulder_pan_joint" in out
+    p = mbcd("info", str(bag), "--topic", "/nope", check=False)
+    assert p.returncode == 2 and "/nope" in p.stderr

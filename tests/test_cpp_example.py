@@ -16,19 +16,28 @@ from mbcd.robots import ur10e
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.skipif(shutil.which("cmake") is None and not (Path(sys.executable).parent / "cmake").exists(),
-                    reason="cmake not installed")
-def test_cpp_example_builds_and_reproduces_inverse_dynamics(tmp_path):
+HAVE_CMAKE = shutil.which("cmake") is not None or (Path(sys.executable).parent / "cmake").exists()
+needs_cmake = pytest.mark.skipif(not HAVE_CMAKE, reason="cmake not installed")
+
+
+@pytest.fixture(scope="module")
+def examples(tmp_path_factory):
+    """Build examples/cpp against the installed CMake package; the build directory."""
     from mbcd.cmake_prefix import cmake_prefix
 
     cmeel = subprocess.run([sys.executable, "-m", "cmeel", "cmake"], capture_output=True, text=True,
                            check=True).stdout.strip()
     cmake = shutil.which("cmake") or str(Path(sys.executable).parent / "cmake")
-    build = tmp_path / "build"
+    build = tmp_path_factory.mktemp("examples") / "build"
     subprocess.run([cmake, "-S", str(REPO / "examples" / "cpp"), "-B", str(build),
                     f"-DCMAKE_PREFIX_PATH={cmake_prefix()};{cmeel}"], check=True, capture_output=True)
     subprocess.run([cmake, "--build", str(build), "-j2"], check=True, capture_output=True)
-    exe = build / "torque_residual"
+    return build
+
+
+@needs_cmake
+def test_cpp_example_builds_and_reproduces_inverse_dynamics(examples, tmp_path):
+    exe = examples / "torque_residual"
     assert exe.exists()
 
     # A log whose torque is the exact inverse dynamics with the backward-difference qdd
@@ -49,3 +58,86 @@ def test_cpp_example_builds_and_reproduces_inverse_dynamics(tmp_path):
     # and a wrong robot file gives a clear error
     bad = subprocess.run([str(exe), str(tmp_path / "missing.urdf"), str(f)], capture_output=True, text=True)
     assert bad.returncode == 2 and "missing.urdf" in bad.stderr
+
+
+def _write_keyed(path, rows):
+    path.write_text("".join(f"{k} {' '.join(repr(float(x)) for x in np.atleast_1d(v))}\n" for k, v in rows))
+
+
+def _events(stdout: str):
+    ev = []
+    for line in stdout.splitlines():
+        if line.startswith("event "):
+            kv = dict(item.split("=", 1) for item in line.split()[1:])
+            ev.append((float(kv["t"]), int(kv["first_joint"])))
+    summary = [line for line in stdout.splitlines() if line.startswith("summary ")]
+    assert len(summary) == 1, stdout[-2000:]
+    n = int(dict(item.split("=", 1) for item in summary[0].split()[1:])["events"])
+    assert n == len(ev)
+    return ev
+
+
+@needs_cmake
+def test_cpp_collision_monitor_detects_a_push_and_nothing_on_a_free_run(examples, tmp_path):
+    """collision_monitor (momentum observer + static thresholds, step() per sample in C++) on
+    simulated 1 kHz logs: the push is detected after the simulator's true onset within 200 ms,
+    at the same sample as the Python batch path, and a collision-free run gives no event."""
+    from mbcd import sim
+    from mbcd.detection import StaticThresholds
+    from mbcd.io import read_log
+    from mbcd.observers import make_observer
+
+    exe = examples / "collision_monitor"
+    assert exe.exists()
+    nominal = ur10e()
+    truth = sim.default_truth(nominal)
+    model = truth.robot  # the "identified" model: the virtual robot's true parameters (eq. 3)
+    vr = sim.VirtualRobot(nominal, truth)
+
+    def run(seed, duration, collisions=()):
+        traj = vr.preset("ptp", duration, np.random.default_rng([seed, 1]))
+        log = vr.run(traj, duration, rate=1000.0, seed=seed, collisions=collisions).log
+        path = tmp_path / f"run{seed}.csv"
+        write_log(log, path)
+        return log, read_log(path)  # what the C++ program reads (CSV round trip)
+
+    # thresholds from two collision-free runs, with the observer the C++ program runs
+    obs = make_observer("momentum", model, gain=30.0)
+    fit = [run(s, 20.0)[1] for s in (301, 302)]
+    thr = StaticThresholds.fit([(obs.run(f), f.t) for f in fit], margin=0.1, min_duration=5)
+    thr_file = tmp_path / "thresholds.txt"
+    _write_keyed(thr_file, [("lower", thr.lower), ("upper", thr.upper), ("min_duration", 5)])
+    params = tmp_path / "params.txt"
+    blocks = model.parameters.vector.reshape(-1, 14)
+    params.write_text("# Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo\n"
+                      f"sign_velocity {model.friction_sign_velocity!r}\n"
+                      + "".join(" ".join(repr(float(x)) for x in b) + "\n" for b in blocks))
+
+    def monitor(csv):
+        p = subprocess.run([str(exe), str(nominal.source), str(thr_file), str(csv), "--params", str(params),
+                            "--gain", "30"], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        return _events(p.stdout)
+
+    push_log, push_read = run(303, 6.0, [sim.Push(t=3.0, link=3, force=80.0, rise=0.2)])
+    onset = float(push_log.t[np.flatnonzero(push_log.collision)[0]])
+    assert 3.0 <= onset <= 3.002
+    ev = monitor(tmp_path / "run303.csv")
+    assert ev, "the push was not detected"
+    t_det, joint = ev[0]
+    assert onset + 5e-3 - 1e-9 <= t_det <= onset + 0.2
+    assert np.abs(push_log.tau_ext[:, joint - 1]).max() > 10.0  # the joint that fired feels the push
+    # the Python batch path (same core, same CSV values) fires at the same sample
+    py = thr.detect(obs.run(push_read), push_read.t, rearm=True)
+    assert py.events and py.events[0].time == pytest.approx(t_det, abs=1e-6)
+    assert len(py.events) == len(ev)
+
+    run(304, 10.0)
+    assert monitor(tmp_path / "run304.csv") == []
+
+    # bad input: a parameter file of the wrong size names the file and the expected count
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 2 3\n")
+    p = subprocess.run([str(exe), str(nominal.source), str(thr_file), str(tmp_path / "run304.csv"), "--params",
+                        str(bad)], capture_output=True, text=True)
+    assert p.returncode == 2 and "bad.txt" in p.stderr and "84" in p.stderr

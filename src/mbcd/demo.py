@@ -4,9 +4,14 @@
 2. simulate it unloaded and with a payload of known mass; identify the drive gains
    (eqs. 9-10), then the dynamic parameters by OLS and by physically consistent SDP;
 3. validate on a different trajectory against the injected noise level;
-4. run the observers on collision-free and collision runs, and time them (Table 3);
-5. fit thresholds on collision-free runs, detect a hard collision with a box and a soft
-   push, and compare detection times with the true onsets (Tables 4 and 5).
+4. run the paper's five observers on collision-free and collision runs, and time them
+   (Table 3: mean µs per step of the C++ loop on this machine, next to the paper's);
+5. fit global static thresholds (section 3.4, 10 % margin, an event needs
+   ``min_duration`` consecutive samples beyond a bound) on ``free_runs`` collision-free
+   point-to-point runs, then detect on a held-out collision-free run (false alarms) and on
+   a hard collision with a box and a soft push (different trajectories from the fit):
+   detection time, delay per joint and false alarms before the onset (Tables 4 and 5),
+   for each observer and for the OR of the slow and fast NDOB (section 3.4's advice).
 
 The virtual robot's truth (the paper's identified UR10e, made physically consistent)
 differs from the nominal URDF the identification starts from. Results are returned as
@@ -53,6 +58,13 @@ class DemoConfig:
     detection_rate: float = 1000.0  # Hz, logging rate of the collision runs
     seed: int = 7
     overwrite: bool = True
+    # stage 5: global static thresholds (section 3.4) from several collision-free runs
+    free_runs: int = 8            # collision-free point-to-point runs for the fit
+    free_duration: float = 30.0   # s each
+    heldout_duration: float = 30.0  # s, a further collision-free run never used in the fit
+    margin: float = 0.1           # widening of the observed band (section 3.4: 5-10 %)
+    min_duration: int = 5         # samples beyond a bound before an event (5 ms at 1 kHz): no spikes
+    max_delay_ms: float = 200.0   # a detection later than this after the onset counts as a failure
 
 
 def run_demo(cfg: DemoConfig, progress=None) -> dict:
@@ -159,69 +171,145 @@ def run_demo(cfg: DemoConfig, progress=None) -> dict:
             "runs": {"unloaded": run_unloaded, "loaded": run_loaded, "validation": run_validation}}
 
 
-OBSERVERS = {  # name -> (kind, tuning): the paper's slow and fast NDOB (beta = 5, 30) and others
+OBSERVERS = {  # name -> (kind, tuning): the paper's Table 3 observers; slow and fast NDOB (beta = 5, 30)
     "momentum L=30": ("momentum", {"gain": 30.0}),
-    "ndob beta=5": ("ndob", {"beta": 5.0}),
-    "ndob beta=30": ("ndob", {"beta": 30.0}),
+    "ndob b=5": ("ndob", {"beta": 5.0}),
+    "ndob b=30": ("ndob", {"beta": 30.0}),
     "smo": ("smo", {}),
+    "kalman T=0.02": ("kalman", {"time_constant": 0.02}),
     "fdyn w=30": ("fdyn", {"cutoff": 30.0}),
 }
+# Table 3 of the paper: average time per estimate, ms (Core i3 2.30 GHz laptop).
+PAPER_TABLE3_MS = {"momentum": 0.028, "ndob": 0.146, "smo": 0.032, "kalman": 0.294, "fdyn": 0.028}
+# Section 3.4's conclusion: several observers with different convergence rates, OR-fused.
+MULTI = ("ndob b=5", "ndob b=30")
+MULTI_NAME = "ndob b=5|30"
+PUSH_NAME = "soft push (forearm, 80 N)"
+# a joint's crossing counts for Tables 4/5 if it happens before the first contact interval ends + this, s
+JOINT_WINDOW = 0.3
+HARD_NAME = "hard collision (box, forearm)"
 
 
 def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures, tick):
+    """Stages 4 and 5: observers on collision-free and collision runs (Table 3), global static
+    thresholds fitted on ``cfg.free_runs`` collision-free point-to-point runs, then detection on
+    a held-out collision-free run and on the collision runs (Tables 4 and 5). The fitting runs,
+    the held-out run and the collision runs all have different seeds (different trajectories)."""
     from . import sim
-    from .detection import StaticThresholds, evaluate_run
+    from .detection import StaticThresholds, detect_multi, evaluate_run
+    from .errors import InputError
     from .observers import make_observer
 
     rate = cfg.detection_rate
-    free = [sim.simulate(nominal, preset="ptp", duration=15.0, rate=rate, seed=cfg.seed + 10 + k,
-                         truth=truth).log for k in range(2)]
-    tick("observers", 0.3)
+    vr = sim.VirtualRobot(nominal, truth)
+
+    def run(seed, duration, collisions=()):
+        traj = vr.preset("ptp", duration, np.random.default_rng([seed, 1]))
+        return vr.run(traj, duration, rate=rate, seed=seed, collisions=collisions).log
+
+    fit_seeds = [cfg.seed + 100 + k for k in range(cfg.free_runs)]
+    free = []
+    for k, s in enumerate(fit_seeds):
+        free.append(run(s, cfg.free_duration))
+        tick("observers", 0.4 * (k + 1) / len(fit_seeds))
+    heldout_seed = cfg.seed + 200
+    heldout = run(heldout_seed, cfg.heldout_duration)
     push = sim.Push(t=6.0, link=3, force=80.0, rise=0.2)
-    runs = {"soft push (link 4, 80 N)": sim.simulate(nominal, preset="ptp", duration=10.0, rate=rate,
-                                                      seed=cfg.seed + 20, truth=truth, collisions=[push]).log}
+    runs = {PUSH_NAME: run(cfg.seed + 20, 10.0, [push])}
+    tried = []
     for t_hit in (5.0, 5.5, 6.5, 7.0, 4.0):
         try:
-            runs["hard collision (box, forearm)"] = sim.simulate(
-                nominal, preset="ptp", duration=10.0, rate=rate, seed=cfg.seed + 21, truth=truth,
-                collisions=[sim.HardCollision(t=t_hit, link="forearm_link")]).log
+            runs[HARD_NAME] = run(cfg.seed + 21, 10.0, [sim.HardCollision(t=t_hit, link="forearm_link")])
             break
-        except Exception:  # the forearm may be at rest at that instant: try another time
-            continue
-    tick("observers", 0.6)
-    obs_summary, det = {}, {}
-    est_plot = {}
-    collision_runs = list(runs.items())
+        except InputError as exc:  # the forearm may be at rest or the box in the way: try another time
+            tried.append(str(exc))
+    else:
+        raise InputError("no hard collision could be placed on the forearm's path: " + "; ".join(tried))
+    tick("observers", 0.5)
+
+    obs_summary, thresholds, estimates = {}, {}, {}
     for i, (name, (kind, tuning)) in enumerate(OBSERVERS.items()):
         obs = make_observer(kind, model_robot, **tuning)
         t0 = time.perf_counter()
         free_est = [obs.run(log) for log in free]
+        # Table 3: mean time per estimate over all collision-free samples (C++ loop of step())
         per = (time.perf_counter() - t0) / sum(log.n_samples for log in free) * 1e6
-        obs_summary[name] = {"us_per_sample": per,
-                             "max_abs_collision_free": np.max([np.abs(e).max(0) for e in free_est], 0).tolist()}
         settle = getattr(obs, "time_constant", None)
         settle = None if settle is None else float(5 * np.max(settle))
-        # global bounds from both collision-free runs
-        thr = StaticThresholds.fit([(e, log.t) for e, log in zip(free_est, free)], margin=0.1,
-                                   settling_time=settle)
-        for rname, log in collision_runs:
-            est = obs.run(log)
-            res = thr.detect(est, log.t, rearm=True)
-            ev = evaluate_run(res, log.t, log.collision)
-            onset = float(log.t[np.flatnonzero(log.collision)[0]]) if log.collision.any() else None
-            first = res.events[0].time if res.events else None
-            d = det.setdefault(f"{rname} / {name}", {"true_onset": onset})
-            d.update({"first_time": None if first is None else float(first),
-                      "delay_ms": None if (first is None or onset is None) else 1e3 * (first - onset),
-                      "false_alarms": int(ev["false_alarms"]), "detected": bool(ev["detected"]),
-                      "first_joint": None if not res.events else int(res.events[0].first_joint) + 1})
-            if rname.startswith("soft") and kind in ("ndob", "momentum"):
-                est_plot[name] = est
-        tick("observers", 0.6 + 0.4 * (i + 1) / len(OBSERVERS))
+        thr = StaticThresholds.fit([(e, log.t) for e, log in zip(free_est, free)], margin=cfg.margin,
+                                   settling_time=settle, min_duration=cfg.min_duration)
+        thresholds[name] = thr
+        estimates[name] = {"heldout": obs.run(heldout), **{r: obs.run(log) for r, log in runs.items()}}
+        obs_summary[name] = {"kind": kind, "tuning": tuning, "us_per_sample": per,
+                             "paper_ms": PAPER_TABLE3_MS.get(kind),
+                             "max_abs_collision_free": np.max([np.abs(e).max(0) for e in free_est], 0).tolist(),
+                             "lower": thr.lower.tolist(), "upper": thr.upper.tolist()}
+        tick("observers", 0.5 + 0.5 * (i + 1) / len(OBSERVERS))
     summary["observers"] = obs_summary
-    summary["detection"] = {"collisions": det}
-    push_log = runs["soft push (link 4, 80 N)"]
-    figures["observers"] = (push_log.t, est_plot, push_log.tau_ext)
+
+    def detect(name, est, log):
+        if name == MULTI_NAME:
+            return detect_multi([(thresholds[m], estimates[m][est]) for m in MULTI], log.t, rearm=True)
+        return thresholds[name].detect(estimates[name][est], log.t, rearm=True)
+
+    names = list(OBSERVERS) + [MULTI_NAME]
+    heldout_fa = {}
+    for name in names:
+        ev = evaluate_run(detect(name, "heldout", heldout), heldout.t, heldout.collision)
+        heldout_fa[name] = {"false_alarms": int(ev["false_alarms"]), "times": ev["false_alarm_times"]}
+    det, events = {}, {}
+    for rname, log in runs.items():
+        onset = float(log.t[np.flatnonzero(log.collision)[0]])
+        end = float(log.t[np.flatnonzero(log.collision)[-1]])
+        rows = {}
+        for name in names:
+            res = detect(name, rname, log)
+            ev = evaluate_run(res, log.t, log.collision)
+            c = ev["collisions"][0]  # the first contact (a hard collision bounces: several intervals)
+            events[(rname, name)] = [(e.time, j) for e in res.events for j in e.joints]
+            rows[name] = {
+                "detected": bool(c["detected"]), "time": c.get("time"),
+                "delay_ms": None if c["delay"] is None else 1e3 * c["delay"],
+                "first_joint": c.get("first_joint"),
+                # per joint: first crossing during the first contact (+ JOINT_WINDOW); a joint
+                # crossing only when the arm is pulled off the box seconds later is not a
+                # detection of the impact
+                "joint_delay_ms": None if c["joint_delays"] is None else
+                {j: (None if v is None or onset + v > c["end"] + JOINT_WINDOW else 1e3 * v)
+                 for j, v in c["joint_delays"].items()},
+                "false_alarms_before_onset": int(sum(e.time < onset for e in res.events)),
+                # events outside every contact window (+ 0.3 s grace) after the onset: e.g. the
+                # transient when the arm, held by the box for seconds, is released
+                "events_after_contact": [float(x) for x in ev["false_alarm_times"] if x >= onset],
+                "false_alarms": int(ev["false_alarms"]),
+            }
+        det[rname] = {"true_onset": onset, "end": end,
+                      "max_abs_tau_ext": np.abs(log.tau_ext).max(0).tolist(), "observers": rows}
+    # the brief of the demo: every collision detected in time, no false alarm before an onset
+    # nor on the held-out collision-free run (later events are listed, not hidden)
+    ok = all(r["detected"] and r["false_alarms_before_onset"] == 0 and r["delay_ms"] <= cfg.max_delay_ms
+             for d in det.values() for r in d["observers"].values())
+    ok = ok and all(v["false_alarms"] == 0 for v in heldout_fa.values())
+    summary["detection"] = {
+        "fit": {"runs": len(free), "seeds": fit_seeds, "duration_s": float(sum(l.t[-1] - l.t[0] for l in free)),
+                "margin": cfg.margin, "min_duration_samples": cfg.min_duration, "rate_hz": rate,
+                "trajectory": "ptp"},
+        "heldout": {"seed": heldout_seed, "duration_s": float(heldout.t[-1] - heldout.t[0]),
+                    "false_alarms": heldout_fa},
+        "collisions": det, "max_delay_ms": cfg.max_delay_ms, "all_ok": bool(ok)}
+    push_log = runs[PUSH_NAME]
+    figures["observers"] = (push_log.t, {k: estimates[k][PUSH_NAME] for k in ("momentum L=30", *MULTI)}, push_log.tau_ext)
+    figures["detection"] = {}
+    for rname, log in runs.items():
+        # around the first contact, so that the bands (a few N*m) stay visible next to the impact
+        t_on = det[rname]["true_onset"]
+        t_end = t_on + 0.5 if rname == HARD_NAME else det[rname]["end"] + 0.5
+        w = (log.t >= t_on - 1.0) & (log.t <= t_end)
+        figures["detection"][rname] = {
+            "t": log.t[w], "collision": log.collision[w],
+            "estimates": {m: estimates[m][rname][w] for m in MULTI},
+            "bounds": {m: (thresholds[m].lower, thresholds[m].upper) for m in MULTI},
+            "events": {m: [e for e in events[(rname, m)] if t_on - 1.0 <= e[0] <= t_end] for m in MULTI}}
     tick("detection", 1.0)
 
 
@@ -236,6 +324,7 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
     """DIR/report.html (figures embedded) and DIR/summary.json from :func:`run_demo`'s result."""
     from .io.atomic import atomic_write
     from .report import Report
+    from .report.detection_plot import plot_detection
     from .report.figures import estimates_figure, torque_comparison_figure, trajectory_figure
 
     s = result["summary"]
@@ -267,18 +356,47 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
                "Measured against predicted torque (SDP model), validation trajectory.")
     if "observers" in s:
         rep.heading("4. Disturbance observers (Table 3 on this machine)")
-        rep.table(["observer", "µs per sample (C++ batch)", "max |τd| collision-free, N·m"],
-                  [[k, d["us_per_sample"], max(d["max_abs_collision_free"])] for k, d in s["observers"].items()])
+        rep.paragraph("Mean time per estimate: wall time of the C++ loop of step() over all collision-free samples "
+                      "divided by their number (measured while the demo runs; other load on the machine inflates it). "
+                      "The paper's column is its Table 3 (Core i3 2.30 GHz laptop).")
+        rep.table(["observer", "µs per step, this machine", "paper Table 3, µs", "max |τd| collision-free, N·m"],
+                  [[k, d["us_per_sample"], "" if d.get("paper_ms") is None else 1e3 * d["paper_ms"],
+                    max(d["max_abs_collision_free"])] for k, d in s["observers"].items()])
         t_c, est, truth = figs["observers"]
-        rep.figure(estimates_figure(t_c, est, truth), "Observer estimates against the true external torque.")
+        rep.figure(estimates_figure(t_c, est, truth),
+                   "Observer estimates against the true external torque (soft push).")
     if "detection" in s:
+        dd = s["detection"]
+        f = dd["fit"]
         rep.heading("5. Collision detection (Tables 4 and 5)")
-        rows = []
-        for name, d in s["detection"]["collisions"].items():
-            rows.append([name, d["true_onset"], d.get("first_time"), d.get("delay_ms"), d.get("first_joint")])
-        rep.table(["collision", "true onset, s", "detected, s", "delay, ms", "first joint"], rows)
-        for cap, fig in figs.get("detection", []):
-            rep.figure(fig, cap)
+        rep.paragraph(f"Global static thresholds (section 3.4) per observer from {f['runs']} collision-free "
+                      f"point-to-point runs ({f['duration_s']:.0f} s at {f['rate_hz']:.0f} Hz, seeds {f['seeds']}), "
+                      f"band widened by {100 * f['margin']:.0f} %, an event needs {f['min_duration_samples']} "
+                      f"consecutive samples beyond a bound. Held-out collision-free run: "
+                      f"{dd['heldout']['duration_s']:.0f} s, seed {dd['heldout']['seed']}. "
+                      f"All detected within {dd['max_delay_ms']:.0f} ms with no false alarm: {dd['all_ok']}.")
+        n_j = len(next(iter(s["observers"].values()))["upper"])
+        rep.table(["observer"] + [f"J{j + 1} lower / upper, N·m" for j in range(n_j)],
+                  [[k] + [f"{lo:.2f} / {up:.2f}" for lo, up in zip(d["lower"], d["upper"])]
+                   for k, d in s["observers"].items()], caption="Thresholds")
+        for rname, d in dd["collisions"].items():
+            rows = []
+            for oname, r in d["observers"].items():
+                jd = r["joint_delay_ms"] or {}
+                rows.append([oname, "yes" if r["detected"] else "NO", r["time"], r["delay_ms"], r["first_joint"]]
+                            + ["" if jd.get(str(j + 1)) is None else jd[str(j + 1)] for j in range(n_j)]
+                            + [r["false_alarms_before_onset"], dd["heldout"]["false_alarms"][oname]["false_alarms"],
+                               " ".join(f"{x:.3f}" for x in r.get("events_after_contact", []))])
+            rep.table(["observer", "detected", "time, s", "delay, ms", "first joint"]
+                      + [f"J{j + 1} delay, ms" for j in range(n_j)]
+                      + ["false alarms before onset", "false alarms, held-out run",
+                         "events after the contact, s"], rows,
+                      caption=f"{rname}: true onset {d['true_onset']:.3f} s")
+        for rname, fd in figs.get("detection", {}).items():
+            rep.figure(plot_detection(fd["t"], fd["estimates"], fd["bounds"], fd["events"], collision=fd["collision"],
+                                      joints=[0, 1, 2], title=rname),
+                       f"{rname}: NDOB β = 5 and β = 30 with their static thresholds (dashed) and detections "
+                       "(dotted), like the paper's Figures 7 and 8; grey: true contact.")
     rep.heading("Timings")
     rep.table(["stage", "s"], [[k, v] for k, v in s["timings_s"].items()])
     path = rep.write(out / "report.html", overwrite=overwrite)

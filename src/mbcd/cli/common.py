@@ -71,17 +71,83 @@ def robot_info(robot) -> dict:
     return info
 
 
+def bag_info(path, topic: Optional[str] = None, robot: Optional[str] = None) -> dict:
+    """Summary of a ROS 2 bag: every topic (type, message count) and, for each
+    ``sensor_msgs/msg/JointState`` topic (or only ``topic``), the log it reads as (samples,
+    joints, duration s, median dt s, columns). ``robot``: map joints to that robot's order."""
+    from ..errors import InputError
+    from ..io.rosbag import JOINT_STATE, _open, bag_directory, read_rosbag
+
+    bag = bag_directory(path)
+    reader = _open(bag)
+    try:
+        topics: dict = {}
+        for c in reader.connections:
+            tt = topics.setdefault(c.topic, {"type": c.msgtype, "messages": 0})
+            tt["messages"] += int(c.msgcount)
+        duration_ns = int(reader.duration) if reader.message_count else 0
+    finally:
+        reader.close()
+    js = sorted(k for k, v in topics.items() if v["type"] == JOINT_STATE)
+    if topic is not None:
+        if topic not in topics:
+            raise InputError(f"topic '{topic}' is not in the bag; topics: {', '.join(sorted(topics)) or 'none'}",
+                             file=bag)
+        js = [topic]
+    names = None
+    if robot is not None:
+        from ..robots import load_robot
+
+        names = load_robot(robot).joint_names
+    out = {}
+    for name in js:
+        log = read_rosbag(bag, topic=name, joint_names=names)
+        m = log.meta
+        out[name] = {"n_samples": log.n_samples, "n_joints": log.n_joints, "duration": log.duration,
+                     "dt_median": log.dt, "rate_hz": m.get("rate_hz"), "joint_names": m.get("joint_names"),
+                     "bag_joint_names": m.get("bag_joint_names"), "time_source": m.get("time_source"),
+                     "skipped_messages": m.get("skipped_messages", 0),
+                     "columns": [k for k in ("q", "qd", "tau") if getattr(log, k) is not None]}
+    return {"bag": str(bag), "bag_duration": duration_ns * 1e-9, "topics": topics, "joint_states": out}
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def info(
         robot: str = typer.Argument(..., help="Bundled robot name (ur10e, panda), URDF/MJCF path, or a log file"),
         json_out: bool = typer.Option(False, "--json", help="Print machine-readable JSON on stdout"),
         format: Optional[str] = typer.Option(None, "--format", help="Log format if ROBOT is a log (csv, parquet, ur31)"),
+        topic: Optional[str] = typer.Option(None, "--topic", help="ROS 2 bag: the JointState topic to summarise "
+                                            "(default: every JointState topic)"),
+        joints_of: Optional[str] = typer.Option(None, "--robot", help="ROS 2 bag: map joint names to this robot's "
+                                                "order (ur10e or a URDF/MJCF path)"),
     ):
-        """Joints, limits, total mass and parameter counts of a robot, or a summary of a log."""
+        """Joints, limits, total mass and parameter counts of a robot, or a summary of a log.
+
+        Logs: CSV, Parquet, UR 31-column, RTDE, or a ROS 2 bag (directory, .db3 or .mcap file)."""
+        from ..io.rosbag import is_rosbag
         from ..robots import BUNDLED, load_robot
 
         p = Path(robot)
+        if robot.lower() not in BUNDLED and (format == "rosbag" or is_rosbag(p)):
+            d = bag_info(p, topic=topic, robot=joints_of)
+            if json_out:
+                print_json(d)
+                return
+            console.print(f"[bold]ROS 2 bag[/] {d['bag']}: {len(d['topics'])} topic(s)")
+            t = Table("topic", "type", "messages")
+            for name, tt in d["topics"].items():
+                t.add_row(name, tt["type"], str(tt["messages"]))
+            console.print(t)
+            for name, s in d["joint_states"].items():
+                console.print(f"[bold]{name}[/]: {s['n_samples']} samples, {s['n_joints']} joints, "
+                              f"{s['duration']:.3f} s, median dt {1e3 * s['dt_median']:.3f} ms "
+                              f"({s['rate_hz']:.1f} Hz), time from {s['time_source']}, "
+                              f"columns {', '.join(s['columns'])}")
+                console.print(f"  joints: {', '.join(s['joint_names'])}")
+                if s["skipped_messages"]:
+                    console.print(f"  skipped {s['skipped_messages']} message(s) naming none of these joints")
+            return
         is_log = robot.lower() not in BUNDLED and p.suffix.lower() in (".csv", ".parquet") or format
         if is_log:
             from ..io import read_log

@@ -50,10 +50,42 @@ def register(app: typer.Typer) -> None:
                 continue
             t.add_row(f"validation RMS {m.upper()}, N·m", " ".join(f"{x:.2f}" for x in s["validation"][m]["rms"]))
         t.add_row("injected torque noise σ, N·m", " ".join(f"{x:.2f}" for x in noise))
-        for k, d in s.get("observers", {}).items():
-            t.add_row(f"observer {k}: µs per sample", f"{d['us_per_sample']:.2f}")
-        for k, d in s.get("detection", {}).get("collisions", {}).items():
-            t.add_row(f"{k}: true onset / detected (s)", f"{d['true_onset']:.3f} / {d.get('first_time')}")
         t.add_row("total time, s", f"{sum(s['timings_s'].values()):.1f}")
         console.print(t)
+        _print_detection(console, s)
         console.print(f"report: {path}")
+
+
+def _print_detection(console, s: dict) -> None:
+    """Table 3 (µs per step) and, per collision run, Tables 4/5-style detection rows."""
+    from rich.table import Table
+
+    if "observers" in s:
+        t = Table(title="Observers (Table 3): time per estimate on this machine vs the paper")
+        for c in ("observer", "µs/step here", "paper µs", "max |τd| free, N·m"):
+            t.add_column(c)
+        for k, d in s["observers"].items():
+            t.add_row(k, f"{d['us_per_sample']:.2f}", "" if d.get("paper_ms") is None else f"{1e3 * d['paper_ms']:.0f}",
+                      f"{max(d['max_abs_collision_free']):.2f}")
+        console.print(t)
+    dd = s.get("detection")
+    if not dd:
+        return
+    f = dd["fit"]
+    for rname, d in dd["collisions"].items():
+        t = Table(title=f"{rname}: true onset {d['true_onset']:.3f} s, contact until {d['end']:.3f} s")
+        for c in ("observer", "detected, s", "delay, ms", "delay per joint, ms", "FA<onset", "FA free", "after, s"):
+            t.add_column(c)
+        for oname, r in d["observers"].items():
+            jd = r["joint_delay_ms"] or {}
+            joints = " ".join(f"J{j}:{v:.0f}" for j, v in jd.items() if v is not None)
+            t.add_row(oname, "missed" if not r["detected"] else f"{r['time']:.3f}",
+                      "" if r["delay_ms"] is None else f"{r['delay_ms']:.0f}", joints,
+                      str(r["false_alarms_before_onset"]), str(dd["heldout"]["false_alarms"][oname]["false_alarms"]),
+                      " ".join(f"{x:.2f}" for x in r.get("events_after_contact", [])))
+        console.print(t)
+    console.print("FA<onset: false alarms before the true onset; FA free: false alarms on the held-out "
+                  "collision-free run; after: events later than 0.3 s after a contact ended (release transients)")
+    console.print(f"thresholds: {f['runs']} collision-free runs, {f['duration_s']:.0f} s, margin {f['margin']:.0%}, "
+                  f"min duration {f['min_duration_samples']} samples; held-out run {dd['heldout']['duration_s']:.0f} s; "
+                  f"all detected within {dd['max_delay_ms']:.0f} ms without false alarms: {dd['all_ok']}")
