@@ -224,3 +224,23 @@ def test_ur31_real_logs(ur10e_data, tmp_path):
     t = read_ur31(I / "ur-20_02_12-50sec_12harm.csv", rows="1:5077").t
     assert out["detected"] is True and t[0] > 100.0
     assert out["first_time"] in t.tolist() and t[0] < out["first_time"] < t[-1]
+
+
+def test_kalman_thresholds_are_tuned_for_the_runs_sampling_time(sim_files, tmp_path):
+    """The Kalman tuning is designed for the runs' dt (here 2 ms, not the 1 ms default) and
+    their first pose; detect reuses both from THR.json, and a user repeating only
+    --time-constant is accepted."""
+    d = sim_files
+    out = tmp_path / "thr_kalman.json"
+    mbcd("thresholds", "--model", d / "model.json", "--observer", "kalman", "--time-constant", 0.03,
+         "--data", d / "free1.csv", d / "free2.csv", "--out", out)
+    tuning = json.loads(out.read_text())["observer"]["tuning"]
+    assert tuning["dt"] == pytest.approx(1.0 / RATE, rel=1e-6)
+    assert len(tuning["q_ref"]) == 6
+    p = mbcd("detect", "--thresholds", out, "--data", d / "hit.csv", "--observer", "kalman",
+             "--time-constant", 0.03, "--json")
+    res = json.loads(p.stdout)
+    assert res["detected"] and ONSET < res["first_time"] < ONSET + 0.2 + 5 * 0.03
+    bad = mbcd("detect", "--thresholds", out, "--data", d / "hit.csv", "--observer", "kalman",
+               "--time-constant", 0.05, check=False)
+    assert bad.returncode == 2 and "tuning" in bad.err

@@ -48,10 +48,21 @@ def run() -> None:
         sys.exit(130)
     except SystemExit:
         raise
-    except Exception as exc:  # click usage errors carry their own exit codes
-        import click
+    except _USAGE_ERRORS as exc:  # click usage errors carry their own message and exit code
+        exc.show()
+        sys.exit(exc.exit_code)
 
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        raise
+
+def _usage_error_types() -> tuple:
+    """ClickException of click and of the copy that newer typer vendors (typer._click): a usage
+    error raised by either must be one line, not a traceback."""
+    types = []
+    for name in ("click.exceptions", "typer._click.exceptions"):
+        try:
+            types.append(importlib.import_module(name).ClickException)
+        except (ImportError, AttributeError):
+            pass
+    return tuple(types)
+
+
+_USAGE_ERRORS = _usage_error_types()

@@ -38,6 +38,26 @@ def _tuning(**opts) -> dict:
     return {k: v for k, v in opts.items() if v is not None}
 
 
+def _sampled_tuning(observer: str, tuning: dict, logs) -> dict:
+    """The tuning plus what depends on the runs: the sliding-mode and Kalman tunings are
+    designed for a sampling time (``dt``, s, the first run's median step) and the Kalman R_p =
+    M R_qd M^T at a pose (``q_ref``, rad, the first run's first sample). Runs sampled at another
+    rate (more than 5 % off) are refused: one tuning cannot serve both."""
+    from mbcd.errors import InputError
+
+    if observer not in ("kalman", "smo") or "time_constant" not in tuning:
+        return tuning
+    (path0, log0), *rest = logs
+    for path, log in rest:
+        if abs(log.dt - log0.dt) > 0.05 * log0.dt:
+            raise InputError(f"sampled every {log.dt:.6g} s, but {path0} every {log0.dt:.6g} s; the {observer} "
+                             "tuning is designed for one sampling time, expected runs at the same rate", file=path)
+    out = {**tuning, "dt": float(log0.dt)}
+    if observer == "kalman":
+        out["q_ref"] = [float(x) for x in log0.q[0]]
+    return out
+
+
 def _motion(log):
     """qd (rad/s) and causal qdd (rad/s^2) of a log, for time-varying bounds."""
     from mbcd.detection import causal_acceleration
@@ -92,11 +112,12 @@ def thresholds_cmd(
             raise InputError(f"--scheme is '{scheme}'; expected one of {', '.join(_SCHEMES)}")
         im = IdentifiedModel.from_json(model)
         robot = im.robot()
-        tuning = _tuning(gain=gain, beta=beta, cutoff=cutoff, time_constant=time_constant)
-        obs = make_observer(observer, robot, **tuning)
-        settle = _settling_time(obs, tuning)
         # `--data RUN1 RUN2 ...`: the runs after the first arrive as extra arguments
         logs = _read_runs([*data, *ctx.args], format, rows, im.drive_gains if format == "ur31" else None)
+        tuning = _sampled_tuning(observer, _tuning(gain=gain, beta=beta, cutoff=cutoff,
+                                                   time_constant=time_constant), logs)
+        obs = make_observer(observer, robot, **tuning)
+        settle = _settling_time(obs, tuning)
         runs = []
         with Progress(transient=True, console=err_console) as progress:
             task = progress.add_task("observer", total=len(logs))
@@ -171,6 +192,9 @@ def detect_cmd(
         if tuning and observer is None:
             raise InputError("observer tuning options need --observer; the observer is taken from THR.json",
                              file=thresholds)
+        if tuning:  # the run-dependent parts (dt, q_ref) are not the user's to repeat
+            tuning = {**{k: v for k, v in ((thr.observer or {}).get("tuning") or {}).items()
+                         if k in ("dt", "q_ref")}, **tuning}
         # refuse bounds set for another robot, model or observer (section 3.4: bounds depend on them)
         thr.check_compatible(robot=im.robot_name, parameters_hash=parameters_hash(im.standard),
                              n_joints=im.n_joints, observer_kind=observer,

@@ -29,17 +29,14 @@ def observe_cmd(
     from mbcd.observers import make_observer, residual_summary, write_estimate_csv
 
     from .common import err_console, print_json
-    from .detect import _read_runs, _tuning
+    from .detect import _read_runs, _sampled_tuning, _tuning
 
     try:
         check_writable(out, overwrite)  # fail before the work, not after it
         im = IdentifiedModel.from_json(model)
         (path, log), = _read_runs([data], format, rows, im.drive_gains if format == "ur31" else None)
-        tuning = _tuning(gain=gain, beta=beta, cutoff=cutoff, time_constant=time_constant)
-        if observer in ("kalman", "smo") and time_constant is not None:
-            tuning["dt"] = log.dt  # their tunings depend on the sampling time of the run
-        if observer == "kalman" and time_constant is not None:
-            tuning["q_ref"] = log.q[0]  # R_p = M R_qd M^T at the run's first pose
+        tuning = _sampled_tuning(observer, _tuning(gain=gain, beta=beta, cutoff=cutoff,
+                                                   time_constant=time_constant), [(path, log)])
         tau_d = make_observer(observer, im.robot(), **tuning).run(log)
         write_estimate_csv(out, log.t, tau_d, overwrite=overwrite)
     except (MbcdError, ValueError) as exc:
