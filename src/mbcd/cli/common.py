@@ -72,43 +72,15 @@ def robot_info(robot) -> dict:
 
 
 def bag_info(path, topic: Optional[str] = None, robot: Optional[str] = None) -> dict:
-    """Summary of a ROS 2 bag: every topic (type, message count) and, for each
-    ``sensor_msgs/msg/JointState`` topic (or only ``topic``), the log it reads as (samples,
-    joints, duration s, median dt s, columns). ``robot``: map joints to that robot's order."""
-    from ..errors import InputError
-    from ..io.rosbag import JOINT_STATE, _open, bag_directory, read_rosbag
+    """:func:`mbcd.io.rosbag.bag_summary` with joints mapped to ``robot``'s order (if given)."""
+    from ..io.rosbag import bag_summary
 
-    bag = bag_directory(path)
-    reader = _open(bag)
-    try:
-        topics: dict = {}
-        for c in reader.connections:
-            tt = topics.setdefault(c.topic, {"type": c.msgtype, "messages": 0})
-            tt["messages"] += int(c.msgcount)
-        duration_ns = int(reader.duration) if reader.message_count else 0
-    finally:
-        reader.close()
-    js = sorted(k for k, v in topics.items() if v["type"] == JOINT_STATE)
-    if topic is not None:
-        if topic not in topics:
-            raise InputError(f"topic '{topic}' is not in the bag; topics: {', '.join(sorted(topics)) or 'none'}",
-                             file=bag)
-        js = [topic]
     names = None
     if robot is not None:
         from ..robots import load_robot
 
         names = load_robot(robot).joint_names
-    out = {}
-    for name in js:
-        log = read_rosbag(bag, topic=name, joint_names=names)
-        m = log.meta
-        out[name] = {"n_samples": log.n_samples, "n_joints": log.n_joints, "duration": log.duration,
-                     "dt_median": log.dt, "rate_hz": m.get("rate_hz"), "joint_names": m.get("joint_names"),
-                     "bag_joint_names": m.get("bag_joint_names"), "time_source": m.get("time_source"),
-                     "skipped_messages": m.get("skipped_messages", 0),
-                     "columns": [k for k in ("q", "qd", "tau") if getattr(log, k) is not None]}
-    return {"bag": str(bag), "bag_duration": duration_ns * 1e-9, "topics": topics, "joint_states": out}
+    return bag_summary(path, topic=topic, joint_names=names)
 
 
 def register(app: typer.Typer) -> None:

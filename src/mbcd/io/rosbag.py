@@ -235,3 +235,36 @@ def read_rosbag(path, *, topic: str | None = None, joint_names: Sequence[str] | 
 
 
 __all__ = ["JOINT_STATE", "bag_directory", "is_rosbag", "list_topics", "read_rosbag"]
+
+
+def bag_summary(path, *, topic: str | None = None, joint_names: Sequence[str] | None = None) -> dict:
+    """Summary of a ROS 2 bag: every topic (type, message count) and, for each
+    ``sensor_msgs/msg/JointState`` topic (or only ``topic``), the log it reads as (samples,
+    joints, duration s, median dt s, columns). ``joint_names``: map joints to this order
+    (e.g. ``Robot.joint_names``), as :func:`read_rosbag` does."""
+    bag = bag_directory(path)
+    reader = _open(bag)
+    try:
+        topics: dict = {}
+        for c in reader.connections:
+            tt = topics.setdefault(c.topic, {"type": c.msgtype, "messages": 0})
+            tt["messages"] += int(c.msgcount)
+        duration_ns = int(reader.duration) if reader.message_count else 0
+    finally:
+        reader.close()
+    js = sorted(k for k, v in topics.items() if v["type"] == JOINT_STATE)
+    if topic is not None:
+        if topic not in topics:
+            raise InputError(f"topic '{topic}' is not in the bag; topics: {', '.join(sorted(topics)) or 'none'}",
+                             file=bag)
+        js = [topic]
+    out = {}
+    for name in js:
+        log = read_rosbag(bag, topic=name, joint_names=joint_names)
+        m = log.meta
+        out[name] = {"n_samples": log.n_samples, "n_joints": log.n_joints, "duration": log.duration,
+                     "dt_median": log.dt, "rate_hz": m.get("rate_hz"), "joint_names": m.get("joint_names"),
+                     "bag_joint_names": m.get("bag_joint_names"), "time_source": m.get("time_source"),
+                     "skipped_messages": m.get("skipped_messages", 0),
+                     "columns": [k for k in ("q", "qd", "tau") if getattr(log, k) is not None]}
+    return {"bag": str(bag), "bag_duration": duration_ns * 1e-9, "topics": topics, "joint_states": out}
