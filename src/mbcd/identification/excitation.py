@@ -17,10 +17,16 @@ Optimisation: minimise cond(W_b) (the paper's criterion) or -log det(W_b^T W_b)
 ``criterion_dt``, 0.1 s). Because q - q_start, qd, qdd are linear in x = (a, b), the limits
 are linear inequalities in x on a grid, and dW_b/dx follows exactly from a few batched
 regressor calls (see :class:`ExcitationProblem`). The search is L-BFGS-B with these exact
-gradients on the criterion (a smooth bound of log cond, then log cond itself) plus a
-growing quadratic penalty on the limit violations (``constraint_dt``, 0.05 s); each local
-solution is scaled by the largest factor <= 1 that meets every limit on a 1 kHz grid, so
-the result meets every limit at 1 kHz. Random starts repeat while time remains.
+gradients on the criterion (a smooth bound of log cond, then log cond itself). The default
+method ('scaled') removes the constraints: it minimises f(x / R(x)), R a soft maximum
+(p-norm) of the relative limit use on the ``constraint_dt`` (0.05 s) grid, so every
+iterate maps to a trajectory within the limits (about 10 times fewer evaluations than the
+older 'penalty' method, a growing quadratic penalty on the violations). Every
+``check_every`` evaluations the iterate is scaled by the largest factor that meets every
+limit on a 1 kHz grid and kept if it is the best so far; the search stops at ``target``
+or at the time limit (random starts repeat while time remains). Optional floor: the flange
+stays above ``floor_height`` (:class:`FlangeHeight`, a penalty in the search, exact scaling
+at the end).
 """
 from __future__ import annotations
 
@@ -43,7 +49,11 @@ CHECK_RATE = 1000.0  # Hz, the grid on which limits are verified
 @dataclass
 class ExcitationLimits:
     """Joint limits for trajectory design: q_min, q_max (rad), qd_max (rad/s), qdd_max
-    (rad/s^2) and the start (and end) pose q_start (rad), each (n,)."""
+    (rad/s^2) and the start (and end) pose q_start (rad), each (n,).
+
+    Optional: ``floor_height`` (m), a floor below which the origin of ``flange_frame`` (default
+    ``tool0`` when the description has it, else the last link) must stay, as z in the robot's
+    base frame (the frame gravity is expressed in). JSON keys ``floor_height``, ``flange_frame``."""
 
     q_min: np.ndarray
     q_max: np.ndarray
@@ -51,12 +61,25 @@ class ExcitationLimits:
     qdd_max: np.ndarray
     q_start: np.ndarray
     source: str | None = None
+    floor_height: float | None = None
+    flange_frame: str | None = None
 
     KEYS = ("q_min", "q_max", "qd_max", "qdd_max", "q_start")
+    OPTIONAL = ("floor_height", "flange_frame")
 
     def __post_init__(self):
         for k in self.KEYS:
             setattr(self, k, np.asarray(getattr(self, k), float).reshape(-1))
+        if self.floor_height is not None:
+            try:
+                self.floor_height = float(self.floor_height)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"'floor_height' is {self.floor_height!r}; expected a number (m)",
+                                 file=self.source) from exc
+            if not np.isfinite(self.floor_height):
+                raise InputError("'floor_height' is not finite; expected a number (m)", file=self.source)
+        if self.flange_frame is not None and not isinstance(self.flange_frame, str):
+            raise InputError(f"'flange_frame' is {self.flange_frame!r}; expected a frame name", file=self.source)
         self.check()
 
     @property
@@ -96,13 +119,75 @@ class ExcitationLimits:
         except json.JSONDecodeError as exc:
             raise InputError(f"not valid JSON ({exc}); expected an object with keys "
                              f"{', '.join(cls.KEYS)}", file=p) from exc
+        if not isinstance(d, dict):
+            raise InputError(f"holds a {type(d).__name__}; expected an object with keys {', '.join(cls.KEYS)}",
+                             file=p)
         missing = [k for k in cls.KEYS if k not in d]
         if missing:
             raise InputError(f"missing keys {', '.join(missing)}; expected {', '.join(cls.KEYS)}", file=p)
-        return cls(**{k: d[k] for k in cls.KEYS}, source=str(p))
+        unknown = [k for k in d if k not in cls.KEYS + cls.OPTIONAL]
+        if unknown:  # a misspelt optional key must not be ignored silently
+            raise InputError(f"unknown keys {', '.join(unknown)}; expected {', '.join(cls.KEYS + cls.OPTIONAL)}",
+                             file=p)
+        return cls(**{k: d[k] for k in cls.KEYS + cls.OPTIONAL if k in d}, source=str(p))
 
     def to_dict(self) -> dict:
-        return {k: getattr(self, k).tolist() for k in self.KEYS}
+        d = {k: getattr(self, k).tolist() for k in self.KEYS}
+        d.update({k: getattr(self, k) for k in self.OPTIONAL if getattr(self, k) is not None})
+        return d
+
+
+class FlangeHeight:
+    """Height z (m) of a frame's origin in the robot's base frame, and dz/dq (1/rad), by
+    Pinocchio forward kinematics on the robot's description file (``robot.source``). Used
+    for the optional floor constraint of the exciting trajectory (issue 4, section 2)."""
+
+    def __init__(self, robot, frame: str | None = None):
+        import pinocchio as pin
+
+        from ..errors import ModelError
+
+        src = Path(robot.source) if robot.source else None
+        if src is None or not src.is_file():
+            raise ModelError(f"the floor constraint needs the robot's description file; robot "
+                             f"{robot.name!r} has source {robot.source!r}")
+        mjcf = src.suffix.lower() == ".xml" and "<mujoco" in src.read_text()[:4096]
+        self.model = pin.buildModelFromMJCF(str(src)) if mjcf else pin.buildModelFromUrdf(str(src))
+        names = [self.model.names[i] for i in range(1, self.model.njoints)]
+        if self.model.nv != robot.n_joints or (not mjcf and names != robot.joint_names):
+            raise ModelError(f"{src}: its joints {names} differ from the robot's {robot.joint_names} "
+                             "(locked joints?); the floor constraint needs the same chain")
+        frames = [f.name for f in self.model.frames]
+        if frame is None:
+            frame = "tool0" if "tool0" in frames else robot.link_names[-1]
+        if frame not in frames:
+            raise InputError(f"flange_frame {frame!r} is not a frame of {src}; frames are {frames}")
+        self.frame = frame
+        self.fid = self.model.getFrameId(frame)
+        self.data = self.model.createData()
+        self._pin = pin
+
+    def z(self, q) -> np.ndarray:
+        """(M,) z of the frame origin (m) at the poses q (M, n) (rad)."""
+        pin, m, d, fid = self._pin, self.model, self.data, self.fid
+        q = np.atleast_2d(np.asarray(q, float))
+        out = np.empty(q.shape[0])
+        for k in range(q.shape[0]):
+            pin.forwardKinematics(m, d, q[k])
+            out[k] = pin.updateFramePlacement(m, d, fid).translation[2]
+        return out
+
+    def z_and_gradient(self, q):
+        """z (M,) in m and dz/dq (M, n) in m/rad (row 3 of the frame Jacobian in the base frame)."""
+        pin, m, d, fid = self._pin, self.model, self.data, self.fid
+        q = np.atleast_2d(np.asarray(q, float))
+        z = np.empty(q.shape[0])
+        J = np.empty(q.shape)
+        for k in range(q.shape[0]):
+            Jk = pin.computeFrameJacobian(m, d, q[k], fid, pin.LOCAL_WORLD_ALIGNED)
+            z[k] = d.oMf[fid].translation[2]
+            J[k] = Jk[2]
+        return z, J
 
 
 # ---------------------------------------------------------------------------- trajectory
@@ -226,10 +311,23 @@ class FourierTrajectory:
         t = np.linspace(0.0, self.period, int(round(self.period * rate)) + 1)
         return (t,) + self.evaluate(t)
 
-    def limit_violations(self, limits: ExcitationLimits, rate: float = CHECK_RATE, tol: float = 1e-9) -> list[str]:
-        """Human-readable list of the limits exceeded on a ``rate`` Hz grid (empty when ok)."""
-        _, q, qd, qdd = self.sample(rate)
+    def limit_violations(self, limits: ExcitationLimits, rate: float = CHECK_RATE, tol: float = 1e-9,
+                         robot=None, flange: "FlangeHeight | None" = None) -> list[str]:
+        """Human-readable list of the limits exceeded on a ``rate`` Hz grid (empty when ok).
+        With ``limits.floor_height`` set, the flange height is checked too, which needs the
+        ``robot`` (or a ready :class:`FlangeHeight` as ``flange``)."""
+        t, q, qd, qdd = self.sample(rate)
         out = []
+        if limits.floor_height is not None:
+            if flange is None:
+                if robot is None:
+                    raise ValueError("limits have a floor_height: pass robot= to check the flange height")
+                flange = FlangeHeight(robot, limits.flange_frame)
+            z = flange.z(q)
+            k = int(np.argmin(z))
+            if z[k] < limits.floor_height - tol:
+                out.append(f"flange {flange.frame}: z {z[k]:.4f} < floor_height {limits.floor_height:.4f} m "
+                           f"at t = {t[k]:.3f} s")
         for j in range(self.n_joints):
             if q[:, j].min() < limits.q_min[j] - tol:
                 out.append(f"joint {j + 1}: q {q[:, j].min():.4f} < q_min {limits.q_min[j]:.4f} rad")
@@ -314,6 +412,13 @@ class ExcitationResult:
     starts: int
     evaluations: int
     initial_cond: float = float("nan")  # cond(W_b) of the (scaled) first start, same grid
+    #: True when ``target`` was given and reached (the search stopped there), None without a target
+    target_reached: bool | None = None
+    #: every improvement of the best trajectory (1 kHz-feasible): dicts with seconds (wall since the
+    #: call), cpu_seconds, evaluations (gradient evaluations so far), start (1-based), cond, logdet
+    history: list = field(default_factory=list)
+    #: one dict per finished L-BFGS-B stage: start, nit, nfev, message, seconds
+    stages: list = field(default_factory=list)
 
     def summary(self) -> dict:
         return {"cond": self.cond, "logdet": self.logdet, "seconds": self.seconds,
@@ -321,6 +426,10 @@ class ExcitationResult:
 
 
 class _Budget(Exception):
+    pass
+
+
+class _Target(Exception):
     pass
 
 
@@ -361,22 +470,36 @@ class ExcitationProblem:
       (``'logdet'``) on the grid ``t = 0, dt, .., T - dt`` and its exact gradient. As
       q, qd, qdd are linear in x (eq. 4, polynomial fixed by the boundary conditions),
       dW_b/dx follows from dW_b/d(q, qd, qdd) chained through the bases; the state
-      derivatives come from batched regressor calls: central differences in q (error
-      O(h^2)), central differences in qd (exact: the rigid-body part is quadratic in qd,
-      viscous friction linear; the Coulomb column sgn(qd) has derivative 0, or that of
-      tanh(qd/v_s) when the robot smooths it), a one-sided difference in qdd (exact: linear).
+      derivatives come from one batched regressor call: with ``difference='forward'`` (the
+      default, 3n + 1 state blocks) forward differences in q and qd (h = 1e-7, 1e-6: relative
+      error ~1e-7), with ``'central'`` (5n + 1 blocks) central differences in q (O(h^2)) and qd
+      (exact: the rigid-body part is quadratic in qd, viscous friction linear); the Coulomb
+      column sgn(qd) has derivative 0, or that of tanh(qd/v_s) when the robot smooths it
+      (added analytically); a one-sided difference in qdd (exact: linear).
       With W_b = U S V^T, d sigma_i = u_i^T dW_b v_i.
+    - :meth:`scaled_objective` is f(x / R(x)) with R = :meth:`soft_ratio`, the p-norm of the
+      relative limit use (>= its maximum, so x / R meets every linear limit on the constraint
+      grid), and its gradient: the constraint-free form the default search minimises.
     - :meth:`penalty` is sum of squared relative limit violations (position over the range
       q_max - q_min, velocity over qd_max, acceleration over qdd_max) on the constraint grid
-      ``0, dt_c, .., T``, with its gradient; the limits are linear in x.
-    - :meth:`max_scale` is the largest factor s with s x within every limit on a grid.
+      ``0, dt_c, .., T``, with its gradient; the limits are linear in x (method 'penalty').
+    - :meth:`max_scale` is the largest factor s with s x within every limit on a grid;
+      :meth:`floor_scale` the largest (by bisection) that also keeps the flange above the
+      optional floor, which is nonlinear in x.
     """
 
     def __init__(self, robot, base: BaseParameters, limits: ExcitationLimits, harmonics: int, period: float,
-                 *, dt: float = 0.1, constraint_dt: float = 0.05, criterion: str = "cond", h_q: float = 1e-6,
-                 h_qd: float = 1e-2, h_qdd: float = 1.0):
+                 *, dt: float = 0.1, constraint_dt: float = 0.05, criterion: str = "cond", h_q: float | None = None,
+                 h_qd: float | None = None, h_qdd: float = 1.0, difference: str = "forward",
+                 flange: FlangeHeight | None = None):
         if criterion not in ("cond", "logdet"):
             raise ValueError(f"criterion is {criterion!r}; expected 'cond' or 'logdet'")
+        if difference not in ("forward", "central"):
+            raise ValueError(f"difference is {difference!r}; expected 'forward' or 'central'")
+        self.difference = difference
+        # forward steps: truncation error O(h) relative, rounding O(eps / h): h ~ 1e-7..1e-6
+        h_q = h_q if h_q is not None else (1e-6 if difference == "central" else 1e-7)
+        h_qd = h_qd if h_qd is not None else (1e-2 if difference == "central" else 1e-6)
         self.robot, self.base, self.limits, self.criterion = robot, base, limits, criterion
         self.n, self.N, self.T = robot.n_joints, int(harmonics), float(period)
         self.h_q, self.h_qd, self.h_qdd = h_q, h_qd, h_qdd
@@ -387,6 +510,16 @@ class ExcitationProblem:
         self.up = limits.q_max - limits.q_start
         self.lo = limits.q_start - limits.q_min
         self.rng_q = limits.q_max - limits.q_min
+        #: floor constraint (limits.floor_height): flange heights from this FlangeHeight, and the
+        #: weight (1/m^2) of its squared violation in :meth:`scaled_objective`
+        self.flange = None
+        self.floor_mu = 1e3
+        if limits.floor_height is not None:
+            self.flange = flange if flange is not None else FlangeHeight(robot, limits.flange_frame)
+            z0 = float(self.flange.z(limits.q_start[None])[0])
+            if not z0 > limits.floor_height:
+                raise InputError(f"infeasible limit: floor_height {limits.floor_height} m is not below the "
+                                 f"flange ({self.flange.frame}) at q_start, z = {z0:.4f} m", file=limits.source)
         # Coulomb columns in the base set and their joints (its regressor entry is sgn(qd_j) in row j)
         from ..model.parameters import INDEX, PARAMETERS_PER_JOINT
 
@@ -423,8 +556,8 @@ class ExcitationProblem:
         X = self.X(x)
         q, qd, qdd = self.states(X)
         M = q.shape[0]
-        W3 = self._W(q, qd, qdd)
-        W = W3.reshape(M * n, -1)
+        Y0 = self.robot.regressor(q, qd, qdd).reshape(M, n, -1)  # standard columns, reused below
+        W = Y0[:, :, self.base.base_indices].reshape(M * n, -1)
         lam, V = np.linalg.eigh(W.T @ W)  # lam = sigma^2 ascending, V right singular vectors
         if lam[0] <= 0:
             return float("inf"), np.zeros_like(np.asarray(x, float))
@@ -445,23 +578,30 @@ class ExcitationProblem:
         G3 = G.reshape(M, n, -1)
         E = np.eye(n)
         hq, hd, ha = self.h_q, self.h_qd, self.h_qdd
-        # one batched regressor call: q +- h e_j, qd +- h e_j, qdd + h e_j  (5n blocks of M)
-        Q = np.concatenate([q + hq * E[j] for j in range(n)] + [q - hq * E[j] for j in range(n)]
-                           + [q] * (3 * n))
-        Qd = np.concatenate([qd] * (2 * n) + [qd + hd * E[j] for j in range(n)]
-                            + [qd - hd * E[j] for j in range(n)] + [qd] * n)
-        Qdd = np.concatenate([qdd] * (4 * n) + [qdd + ha * E[j] for j in range(n)])
+        central = self.difference == "central"
+        # one batched regressor call over perturbed states, n blocks of M samples each:
+        # central: q +- h e_j, qd +- h e_j, qdd + h e_j (5n); forward: q + h e_j, qd + h e_j, qdd + h e_j (3n)
+        kq = 2 if central else 1
+        Q = np.concatenate([q + hq * E[j] for j in range(n)] + ([q - hq * E[j] for j in range(n)] if central else [])
+                           + [q] * ((kq + 1) * n))
+        Qd = np.concatenate([qd] * (kq * n) + [qd + hd * E[j] for j in range(n)]
+                            + ([qd - hd * E[j] for j in range(n)] if central else []) + [qd] * n)
+        Qdd = np.concatenate([qdd] * (2 * kq * n) + [qdd + ha * E[j] for j in range(n)])
         # contract with G on the full standard columns (zero off the base set: no column copy)
         Gf = np.zeros((M, n, self.base.n_standard))
         Gf[:, :, self.base.base_indices] = G3
         Gc = Gf[:, :, self._fc_std].copy()
         Gf[:, :, self._fc_std] = 0.0  # sgn(qd) columns: handled analytically below
-        Yp = self.robot.regressor(Q, Qd, Qdd).reshape(5 * n, M, n, -1)
-        S = np.einsum("jkic,kic->jk", Yp, Gf)  # (5n, M): <G, Y(perturbed state)> per sample
-        S0 = np.einsum("kic,kic->k", Gf, self.robot.regressor(q, qd, qdd).reshape(M, n, -1))
-        gq = ((S[:n] - S[n:2 * n]) / (2 * hq)).T
-        gd = ((S[2 * n:3 * n] - S[3 * n:4 * n]) / (2 * hd)).T
-        ga = ((S[4 * n:] - S0[None]) / ha).T
+        Yp = self.robot.regressor(Q, Qd, Qdd).reshape(-1, M, n, Y0.shape[2])
+        S = np.einsum("jkic,kic->jk", Yp, Gf)  # (blocks, M): <G, Y(perturbed state)> per sample
+        S0 = np.einsum("kic,kic->k", Gf, Y0)
+        if central:
+            gq = ((S[:n] - S[n:2 * n]) / (2 * hq)).T
+            gd = ((S[2 * n:3 * n] - S[3 * n:4 * n]) / (2 * hd)).T
+        else:
+            gq = ((S[:n] - S0[None]) / hq).T
+            gd = ((S[n:2 * n] - S0[None]) / hd).T
+        ga = ((S[2 * kq * n:] - S0[None]) / ha).T
         vs = float(getattr(self.robot, "friction_sign_velocity", 0.0) or 0.0)
         if vs > 0 and self._fc_std.size:  # d tanh(qd_j / v_s) / d qd_j in row j (0 a.e. for sgn)
             j = self._fc_joint
@@ -486,7 +626,80 @@ class ExcitationProblem:
         P = float(np.sum(a * a) + np.sum(b * b) + np.sum(c * c) + np.sum(d * d))
         gX = (self.Cq.T @ (2 * (a - b) / self.rng_q) + self.Cd.T @ (2 * c * np.sign(vd) / lim.qd_max)
               + self.Cdd.T @ (2 * d * np.sign(va) / lim.qdd_max))
+        if self.flange is not None:  # floor: squared violation in m on the optimisation grid
+            z, J = self.flange.z_and_gradient(lim.q_start + self.Oq @ X)
+            v = np.maximum(lim.floor_height - z, 0.0)
+            P += float(np.sum(v * v))
+            gX = gX - self.Oq.T @ (2 * v[:, None] * J)
         return P, gX.T.reshape(-1)
+
+    def floor_scale(self, X, s_max: float, bq=None, iterations: int = 16) -> float:
+        """Largest s in [0, s_max] found by bisection with the flange above the floor at
+        s X on the position basis ``bq`` (default: the constraint grid); s_max itself when no
+        floor is set or s_max already keeps it. q_start is above the floor, so s = 0 is feasible."""
+        if self.flange is None:
+            return s_max
+        bq = self.Cq if bq is None else bq
+        dq = bq @ X
+        fl, q0 = self.limits.floor_height, self.limits.q_start
+
+        def ok(sc):
+            return bool(np.all(self.flange.z(q0 + sc * dq) >= fl))
+
+        if ok(s_max):
+            return s_max
+        lo, hi = 0.0, s_max
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        return lo
+
+    def soft_ratio(self, X, p: float):
+        """(R, dR/dX): R = ||r||_p >= max r over the relative limit use r >= 0 on the constraint
+        grid (q - q_start over q_max - q_start or q_start - q_min, |qd| / qd_max, |qdd| / qdd_max).
+        Since R >= max r, x / R meets every linear limit on that grid, and tends to touch one as p
+        grows."""
+        lim = self.limits
+        dq, vd, va = self.Cq @ X, self.Cd @ X, self.Cdd @ X
+        wq = np.where(dq > 0, 1.0 / self.up, -1.0 / self.lo)  # d r_q / d dq
+        r = [dq * wq, np.abs(vd) / lim.qd_max, np.abs(va) / lim.qdd_max]
+        m = max(float(v.max()) for v in r)
+        if m <= 0:
+            return 0.0, np.zeros_like(X)
+        sp = sum(float(np.sum((v / m) ** p)) for v in r)
+        R = m * sp ** (1.0 / p)
+        d = [(v / R) ** (p - 1) for v in r]  # dR / dr
+        gX = (self.Cq.T @ (d[0] * wq) + self.Cd.T @ (d[1] * np.sign(vd) / lim.qd_max)
+              + self.Cdd.T @ (d[2] * np.sign(va) / lim.qdd_max))
+        return R, gX
+
+    def floor_penalty(self, X):
+        """(P, dP/dX): sum of squared floor violations (m^2) on the optimisation grid (0 without a floor)."""
+        if self.flange is None:
+            return 0.0, np.zeros_like(X)
+        lim = self.limits
+        z, J = self.flange.z_and_gradient(lim.q_start + self.Oq @ X)
+        v = np.maximum(lim.floor_height - z, 0.0)
+        return float(np.sum(v * v)), -(self.Oq.T @ (2 * v[:, None] * J))
+
+    def scaled_objective(self, x, p: float):
+        """(F, dF/dx) with F(x) = f(x / R(x)), f the criterion of :meth:`objective` and R the soft
+        maximum of the limit use (:meth:`soft_ratio`): every x maps to a trajectory that meets
+        the linear limits on the constraint grid, so no penalty is needed (F is homogeneous of
+        degree 0 in x)."""
+        X = self.X(x)
+        R, dR = self.soft_ratio(X, p)
+        if R <= 0:
+            return float("inf"), np.zeros_like(np.asarray(x, float))
+        y = (X / R).T.reshape(-1)
+        f, g = self.objective(y)
+        gX = self.X(g)  # (2N, n)
+        if self.flange is not None:  # the floor is nonlinear in x: a penalty on the scaled trajectory
+            P, gP = self.floor_penalty(X / R)
+            f, gX = f + self.floor_mu * P, gX + self.floor_mu * gP
+        # d f(X / R) = g . (dX / R - X dR / R^2)
+        gx = gX / R - (float(np.sum(gX * X)) / R ** 2) * dR
+        return f, gx.T.reshape(-1)
 
     def max_scale(self, X, bases=None) -> float:
         """Largest s > 0 with s X within every limit on the grid of ``bases`` (default: the
@@ -502,8 +715,13 @@ class ExcitationProblem:
         return float(min(sq, sd, sdd))
 
 
-#: default search stages (smoothing p of the cond bound or None for exact, penalty mu, L-BFGS iterations)
-STAGES = ((4.0, 1e2, 500), (16.0, 1e4, 500), (None, 1e5, 300))
+#: search stages of method 'penalty': (smoothing p of the cond bound or None for exact, penalty mu,
+#: L-BFGS iterations[, optimisation grid dt s])
+PENALTY_STAGES = ((4.0, 1e2, 500), (16.0, 1e4, 500), (None, 1e5, 300))
+#: search stages of method 'scaled' (the default): (smoothing p or None, exponent of the soft maximum
+#: of the limit use, L-BFGS iterations[, optimisation grid dt s])
+SCALED_STAGES = ((4.0, 16.0, 300), (16.0, 64.0, 400), (None, 256.0, 600))
+STAGES = None  # method's own default
 
 
 @contextlib.contextmanager
@@ -523,39 +741,61 @@ def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period:
                         criterion_dt: float = 0.1, optimization_dt: float = 0.25,
                         constraint_dt: float = 0.05, base: BaseParameters | None = None, max_starts: int = 50,
                         initial: FourierTrajectory | None = None, progress=None,
-                        stages=STAGES, search_sign_velocity: float | None = 0.02) -> ExcitationResult:
+                        stages=STAGES, search_sign_velocity: float | None = 0.02, target: float | None = None,
+                        check_every: int = 20, method: str = "scaled") -> ExcitationResult:
     """Optimise the eq. 4 coefficients for cond(W_b) (``criterion='cond'``) or
     -log det(W_b^T W_b) (``'logdet'``) under ``limits``, within ``time_limit`` s of wall time.
 
-    Method: from random starts (amplitudes ~ 1/k, scaled into the limits; ``initial`` as the
+    Method: from random starts (amplitudes ~ 1/k, scaled onto the limits; ``initial`` as the
     first start if given), L-BFGS-B with exact gradients (:class:`ExcitationProblem`) on the
-    criterion on the ``optimization_dt`` grid plus ``mu`` times the squared relative limit
-    violations on the ``constraint_dt`` grid, through ``stages`` of (p, mu, iterations): for
-    'cond', p > 0 minimises the smooth upper bound (1/2p) log(sum s^2p sum s^-2p) of
-    log cond (p = None: log cond itself), with growing p and mu. During the search the
-    Coulomb column sgn(qd) is smoothed as tanh(qd / ``search_sign_velocity``) (rad/s; None:
-    as the robot has it), which removes the jumps of the criterion when a sample's velocity
-    changes sign; the reported cond(W_b) uses the robot's own friction model on the
-    ``criterion_dt`` grid (``observation_matrix``/``criteria``). Each local solution is scaled
-    by the largest factor <= 1 that meets every limit on a 1 kHz grid and the best over all
-    starts is returned, so the result always meets every limit at 1 kHz (never clipped).
-    Starts continue while time remains (``max_starts`` at most).
+    criterion on the ``optimization_dt`` grid (s), through ``stages`` of (p, e, iterations[, dt]):
+    for 'cond', p > 0 minimises the smooth upper bound (1/2p) log(sum s^2p sum s^-2p) of
+    log cond (p = None: log cond itself); dt (optional) runs that stage on its own grid.
 
-    ``progress(fraction, best_cond)`` is called after each stage (best so far, criterion grid)."""
+    - ``method='scaled'`` (default; stages :data:`SCALED_STAGES`): minimises f(x / R(x)), R the
+      soft maximum (exponent e) of the relative limit use on the ``constraint_dt`` grid, so
+      each iterate meets the limits by construction (:meth:`ExcitationProblem.scaled_objective`).
+    - ``method='penalty'`` (stages :data:`PENALTY_STAGES`): f(x) plus e times the squared
+      relative limit violations (the method before issue 4's robustness work; kept to compare).
+
+    During the search the Coulomb column sgn(qd) is smoothed as tanh(qd /
+    ``search_sign_velocity``) (rad/s; None: as the robot has it), which removes the jumps of
+    the criterion when a sample's velocity changes sign; the reported cond(W_b) uses the
+    robot's own friction model on the ``criterion_dt`` grid (``observation_matrix``/``criteria``).
+    Every ``check_every`` evaluations and after each stage, the iterate is scaled by the
+    largest factor ('penalty': <= 1) that meets every limit on a 1 kHz grid (with a relative
+    margin of 1e-6, so that it also holds between samples) and kept if it is the best so
+    far: the result always meets every limit at 1 kHz (never clipped), and
+    :attr:`ExcitationResult.history` records each improvement with its time.
+    With ``limits.floor_height`` the flange stays above the floor (a penalty in the search,
+    then the largest such scale, by bisection, checked at 1 kHz).
+
+    ``target``: stop as soon as the best trajectory reaches it (cond(W_b) <= target for
+    'cond', log det >= target for 'logdet'); ``result.target_reached`` tells. Without it the
+    search uses the whole ``time_limit``, restarting from new random starts after a start's
+    stages (``max_starts`` at most).
+
+    ``progress(fraction, best_cond)`` is called at every check (best so far, criterion grid)."""
     with _single_thread_blas():
         return _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit, seed, criterion_dt,
                                     optimization_dt, constraint_dt, base, max_starts, initial, progress,
-                                    stages, search_sign_velocity)
+                                    stages, search_sign_velocity, target, check_every, method)
 
 
 def _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit, seed, criterion_dt,
                          optimization_dt, constraint_dt, base, max_starts, initial, progress, stages,
-                         search_sign_velocity):
+                         search_sign_velocity, target, check_every, method):
     import scipy.optimize
 
     if criterion not in ("cond", "logdet"):
         raise ValueError(f"criterion is {criterion!r}; expected 'cond' or 'logdet'")
+    if method not in ("scaled", "penalty"):
+        raise ValueError(f"method is {method!r}; expected 'scaled' or 'penalty'")
+    scaled = method == "scaled"
+    if stages is None:
+        stages = SCALED_STAGES if scaled else PENALTY_STAGES
     t0 = time.perf_counter()
+    c0 = time.process_time()
     n = robot.n_joints
     limits.check(n)
     if base is None:
@@ -563,74 +803,126 @@ def _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit
     N, T = int(harmonics), float(period)
     prob = ExcitationProblem(robot, base, limits, N, T, dt=optimization_dt or criterion_dt,
                              constraint_dt=constraint_dt, criterion=criterion)
+    grids = {float(optimization_dt or criterion_dt): prob}  # a stage may run on its own grid (4th entry)
+    cur = {"p": prob}
+    n_eval = lambda: sum(g.evaluations for g in grids.values())  # noqa: E731
     tk = np.linspace(0.0, T, int(round(T * CHECK_RATE)) + 1)
     K = trajectory_basis(tk, N, T)
     rng = np.random.default_rng(seed)
     meta = {"criterion": criterion, "robot": robot.name, "criterion_dt": criterion_dt}
     best = {"key": np.inf, "traj": None, "c": None}
-    first = []
+    first, history, stage_log = [], [], []
+    own_sign_velocity = robot.friction_sign_velocity
+    # target as a key (smaller is better): cond, or -log det
+    tkey = None if target is None else (float(target) if criterion == "cond" else -float(target))
 
     def consider(x):
-        """Scale x into the limits at 1 kHz and keep it if it is the best so far."""
+        """Scale x into the limits at 1 kHz (floor: on the constraint grid, verified at 1 kHz at
+        the end) and keep it if it is the best so far."""
         X = prob.X(x)
-        X = X * min(1.0, prob.max_scale(X, K) * (1 - 1e-9))
+        s_lin = prob.max_scale(X, K) * (1 - 1e-6)  # 'scaled': x has no scale of its own, use the largest
+        X = X * prob.floor_scale(X, s_lin if scaled else min(1.0, s_lin))
         tr = FourierTrajectory(a=X[:N].T, b=X[N:].T, period=T, q_start=limits.q_start, meta=dict(meta))
-        c = criteria(observation_matrix(robot, base, tr, criterion_dt))
+        searching = robot.friction_sign_velocity
+        robot.friction_sign_velocity = own_sign_velocity  # report with the robot's own sgn, not the search's
+        try:
+            c = criteria(observation_matrix(robot, base, tr, criterion_dt))
+        finally:
+            robot.friction_sign_velocity = searching
         key = c["cond"] if criterion == "cond" else -c["logdet"]
         if not first:
             first.append(c["cond"])
         if key < best["key"]:
             best.update(key=key, traj=tr, c=c)
+            history.append({"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+                            "evaluations": n_eval(), "start": starts, "cond": c["cond"],
+                            "logdet": c["logdet"]})
+            if tkey is not None and key <= tkey:
+                raise _Target
 
-    state = {"mu": 1.0, "x": None}
+    state = {"mu": 1.0, "x": None, "calls": 0}
     deadline = t0 + time_limit - min(0.5, 0.02 * time_limit)  # reserve for the final 1 kHz scaling
+
+    def report():
+        if progress is not None and best["c"] is not None:
+            progress(min(1.0, (time.perf_counter() - t0) / time_limit), best["c"]["cond"])
 
     def fun(x):
         if time.perf_counter() > deadline:
             raise _Budget
-        f, g = prob.objective(x)
-        P, gP = prob.penalty(x)
+        if scaled:
+            f, g = cur["p"].scaled_objective(x, state["mu"])
+            P, gP = 0.0, 0.0
+        else:
+            f, g = cur["p"].objective(x)
+            P, gP = cur["p"].penalty(x)
         state["x"] = x
+        state["calls"] += 1
+        if check_every and state["calls"] % check_every == 0:
+            consider(x)  # keep the best iterate that meets every limit once scaled
+            report()
         return f + state["mu"] * P, g + state["mu"] * gP
 
     k = np.arange(1, N + 1)
     amp = np.concatenate([1.0 / k, 1.0 / k])
     starts = 0
-    while starts < max_starts and time.perf_counter() < deadline:
-        if starts == 0 and initial is not None:
-            x = np.asarray(initial.x, float).reshape(-1)
-        else:
-            x = (rng.standard_normal((n, 2 * N)) * amp).reshape(-1)
-        X = prob.X(x)
-        x = (X * prob.max_scale(X, K)).T.reshape(-1)
-        starts += 1
-        consider(x)
-        for p, mu, iters in stages:
-            prob.smooth = p if criterion == "cond" else None
-            state["mu"], state["x"] = mu, None
-            stop = False
-            try:
-                with _sign_velocity(robot, search_sign_velocity):
-                    r = scipy.optimize.minimize(fun, x, jac=True, method="L-BFGS-B",
-                                                options={"maxiter": int(iters), "maxcor": 20})
-                x = r.x
-            except _Budget:
-                stop = True
-                if state["x"] is not None:
-                    x = state["x"]
-            if progress is not None:
+    reached = False
+    try:
+        while starts < max_starts and time.perf_counter() < deadline:
+            if starts == 0 and initial is not None:
+                x = np.asarray(initial.x, float).reshape(-1)
+            else:
+                x = (rng.standard_normal((n, 2 * N)) * amp).reshape(-1)
+            X = prob.X(x)
+            x = (X * prob.floor_scale(X, prob.max_scale(X, K))).T.reshape(-1)  # start on the limits
+            starts += 1
+            consider(x)
+            for i_stage, stage in enumerate(stages):
+                p, mu, iters = stage[:3]  # mu: penalty weight ('penalty') or soft-max exponent ('scaled')
+                dt_s = float(stage[3]) if len(stage) > 3 and stage[3] else float(optimization_dt or criterion_dt)
+                if dt_s not in grids:
+                    grids[dt_s] = ExcitationProblem(robot, base, limits, N, T, dt=dt_s, constraint_dt=constraint_dt,
+                                                    criterion=criterion, flange=prob.flange)
+                cur["p"] = grids[dt_s]
+                cur["p"].smooth = p if criterion == "cond" else None
+                state["mu"], state["x"] = mu, None
+                stop = False
+                try:
+                    with _sign_velocity(robot, search_sign_velocity):
+                        r = scipy.optimize.minimize(fun, x, jac=True, method="L-BFGS-B",
+                                                    options={"maxiter": int(iters), "maxcor": 20})
+                    x = r.x
+                    stage_log.append({"start": starts, "stage": i_stage, "nit": int(r.nit), "nfev": int(r.nfev),
+                                      "message": str(r.message), "seconds": time.perf_counter() - t0})
+                except _Budget:
+                    stop = True
+                    if state["x"] is not None:
+                        x = state["x"]
                 consider(x)
-                progress(min(1.0, (time.perf_counter() - t0) / time_limit), best["c"]["cond"])
-            if stop:
-                break
-        consider(x)
+                report()
+                if stop:
+                    break
+    except _Target:
+        reached = True
     if best["traj"] is None:
         raise InputError(f"no trajectory evaluated within the time limit of {time_limit} s")
     traj, c = best["traj"], best["c"]
-    viol = traj.limit_violations(limits)
+    if prob.flange is not None:  # the floor was kept on the constraint grid: make it hold at 1 kHz
+        s = prob.floor_scale(traj.x.T, 1.0, K[0])
+        if s < 1.0:
+            X = traj.x.T * s
+            traj = FourierTrajectory(a=X[:N].T, b=X[N:].T, period=T, q_start=limits.q_start, meta=dict(meta))
+            c = criteria(observation_matrix(robot, base, traj, criterion_dt))
+            history.append({"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+                            "evaluations": n_eval(), "start": starts, "cond": c["cond"], "logdet": c["logdet"],
+                            "floor_rescaled": s})
+            if tkey is not None:
+                reached = (c["cond"] if criterion == "cond" else -c["logdet"]) <= tkey
+    viol = traj.limit_violations(limits, flange=prob.flange)
     return ExcitationResult(trajectory=traj, cond=c["cond"], logdet=c["logdet"],
                             seconds=time.perf_counter() - t0, limits_ok=not viol, violations=viol,
-                            starts=starts, evaluations=prob.evaluations, initial_cond=first[0])
+                            starts=starts, evaluations=n_eval(), initial_cond=first[0], stages=stage_log,
+                            target_reached=reached if target is not None else None, history=history)
 
 
 # ---------------------------------------------------------------------------- sweep
