@@ -98,3 +98,28 @@ def test_info_summarises_a_ros2_bag(tmp_path):
     assert "/joint_states" in out and f"{N} samples" in out and "shoulder_pan_joint" in out
     p = mbcd("info", str(bag), "--topic", "/nope", check=False)
     assert p.returncode == 2 and "/nope" in p.stderr
+
+
+def test_convert_a_ros2_bag_into_the_robots_joint_order(tmp_path):
+    """`mbcd convert BAG run.csv --robot ur10e --topic T`: the CSV has the robot's joint order
+    whatever the bag's order, and the values are the bag's."""
+    pytest.importorskip("rosbags", reason="rosbags is not installed (pip install rosbags)")
+    from test_io_realrobot import UR_JOINTS, write_bag
+
+    from mbcd.io import read_log
+
+    N = 30
+    stamps = 1_700_000_000_000_000_000 + np.arange(N) * 2_000_000
+    rng = np.random.default_rng(4)
+    order = [UR_JOINTS[k] for k in (3, 0, 5, 1, 4, 2)]
+    pos, vel, eff = rng.normal(size=(N, 6)), rng.normal(size=(N, 6)), rng.normal(size=(N, 6))
+    bag = write_bag(tmp_path / "bag", stamps, order, pos, vel, eff, extra_topics=("/other_js",))
+    out = tmp_path / "run.csv"
+    mbcd("convert", str(bag), str(out), "--robot", "ur10e", "--topic", "/joint_states")
+    log = read_log(out)
+    perm = [order.index(j) for j in UR_JOINTS]
+    np.testing.assert_array_equal(log.q, pos[:, perm])
+    np.testing.assert_array_equal(log.qd, vel[:, perm])
+    np.testing.assert_array_equal(log.tau, eff[:, perm])
+    p = mbcd("convert", str(bag), str(tmp_path / "x.csv"), check=False)  # two JointState topics
+    assert p.returncode == 2 and "--topic" in p.stderr

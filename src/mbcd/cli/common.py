@@ -166,11 +166,16 @@ def register(app: typer.Typer) -> None:
         format: Optional[str] = typer.Option(None, "--format", help="Input format: csv (default), parquet, ur31"),
         rows: Optional[str] = typer.Option(None, "--rows", help="Row range A:B, 1-based inclusive"),
         drive_gains: Optional[str] = typer.Option(None, "--drive-gains", help="K1,..,Kn in N*m/A: tau = K*i"),
+        joints_of: Optional[str] = typer.Option(None, "--robot", help="ROS 2 bag: write the joints in this "
+                                                "robot's order (ur10e or a URDF/MJCF path)"),
+        topic: Optional[str] = typer.Option(None, "--topic", help="ROS 2 bag: the JointState topic "
+                                            "(default: the only one)"),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace DST if it exists"),
         json_out: bool = typer.Option(False, "--json"),
     ):
-        """Convert a log between formats (project CSV, Parquet, UR 31-column)."""
+        """Convert a log between formats (project CSV, Parquet, UR 31-column, ur_rtde CSV, ROS 2 bag)."""
         from ..io import read_log, write_log
+        from ..robots import load_robot
 
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -180,7 +185,8 @@ def register(app: typer.Typer) -> None:
         with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
                       console=err_console, transient=True) as bar:
             task = bar.add_task(f"reading {src.name}", total=2)
-            log = read_log(src, format=format, rows=rows, drive_gains=K)
+            names = load_robot(joints_of).joint_names if joints_of is not None else None
+            log = read_log(src, format=format, rows=rows, drive_gains=K, joint_names=names, topic=topic)
             bar.update(task, advance=1, description=f"writing {dst.name}")
             write_log(log, dst, overwrite=overwrite)
             bar.update(task, advance=1)
