@@ -47,6 +47,10 @@ bench: build
 	$(PY) benchmarks/observers.py --json benchmarks/results/observers.json
 	$(PY) benchmarks/sim.py --json benchmarks/results/sim.json
 	$(PY) benchmarks/excitation.py
+	$(PY) benchmarks/observers_real.py --json benchmarks/results/observers_real.json
+	$(PY) benchmarks/detection.py --minutes 30 --json benchmarks/results/detection.json
+	$(PY) benchmarks/detection_real.py --json benchmarks/results/detection_real.json
+	$(PY) benchmarks/identification.py --json benchmarks/results/identification.json
 
 clean:
 	rm -rf build

@@ -1,13 +1,32 @@
-"""End to end on the virtual UR10e (issue 6): a 100 N push on link 4 rising over 0.2 s,
-momentum observer (gain 30 1/s), static thresholds fitted on the collision-free run of the
-same trajectory, detection within 60 ms of the true onset and no alarm before it."""
+"""End to end on the virtual UR10e (issue 6).
+
+The scenario (benchmarks/_detection_scenarios.py, shared with benchmarks/detection.py): the
+truth has Stribeck friction the identification model lacks, sensor noise is on, tau = K*i with
+the IDENTIFIED drive gains, the model is identified from simulated excitation runs (never
+the truth), thresholds are fitted on collision-free runs (own seeds) that no test uses.
+The true onsets come from the simulator's contact flag (MuJoCo contact force / applied
+push), independent of the observers.
+
+Quick (default suite): 4 hard collisions (1 kHz and decimated to 100 Hz) and 4 pushes
+(links 3-6, moving and still) for the best scheme, against the issue's targets. Slow: the
+full >= 10 hard set, the 8 pushes, and 30 minutes of held-out collision-free motion with
+zero false alarms.
+"""
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+BEST = "multi: ndob b=5 + b=30"  # the scheme the issue's targets are asserted on (see the benchmark table)
 
 
 def test_push_detected_within_60ms():
+    """Nominal-model set-up: a 100 N push on link 4 rising over 0.2 s, momentum observer
+    (gain 30 1/s), static bounds from the collision-free run of the same trajectory."""
     from mbcd.detection import StaticThresholds, evaluate_run
     from mbcd.observers import make_observer
     from mbcd.robots import ur10e
@@ -26,3 +45,141 @@ def test_push_detected_within_60ms():
     onset = hit.t[np.flatnonzero(hit.collision)[0]]
     assert 0.0 <= ev["collisions"][0]["delay"] <= 0.060, ev["collisions"][0]
     assert res.events[0].time >= onset
+
+
+def test_merged_contact_intervals():
+    """A bouncing contact (flag on/off within merge_gap) is one collision, analytic case."""
+    from mbcd.detection import collision_intervals
+
+    t = np.arange(20) * 0.1
+    c = np.zeros(20, bool)
+    c[[3, 4, 6, 7, 15]] = True  # gap 0.2 s between 4 and 6, 0.8 s between 7 and 15
+    np.testing.assert_allclose(collision_intervals(t, c), [(0.3, 0.4), (0.6, 0.7), (1.5, 1.5)])
+    np.testing.assert_allclose(collision_intervals(t, c, merge_gap=0.25), [(0.3, 0.7), (1.5, 1.5)])
+    np.testing.assert_allclose(collision_intervals(t, c, merge_gap=1.0), [(0.3, 1.5)])
+
+
+def test_false_alarms_before_onset_and_merged_contact():
+    """Hand-made events against a bouncing contact: one detection, two false alarms, one of
+    them before the onset; without merging, the second bounce would count as a miss."""
+    from mbcd.detection import DetectionResult, Event, evaluate_run
+
+    def ev(time):
+        jt = np.array([time, np.nan])
+        return Event(time, int(round(time * 10)), 0, 0, jt, np.array([1, 0]), np.array([5.0, 0]),
+                     np.array([4.0, 0]))
+
+    t = np.arange(40) * 0.1
+    c = np.zeros(40, bool)
+    c[[10, 11, 13, 14]] = True  # contact from 1.0 s, bounce gap 0.2 s, ends 1.4 s
+    res = DetectionResult([ev(0.5), ev(1.1), ev(3.0)], t, 2)
+    e = evaluate_run(res, t, c, merge_gap=0.25)
+    assert e["n_collisions"] == 1 and e["detected"] == 1
+    assert e["collisions"][0]["delay"] == pytest.approx(0.1)
+    assert e["false_alarm_times"] == [0.5, 3.0] and e["false_alarms_before_onset"] == 1
+    assert evaluate_run(res, t, c)["missed"] == 1  # the second bounce, unmerged
+
+
+# --------------------------------------------------------------------------- identified model
+@pytest.fixture(scope="module")
+def setup():
+    import _detection_scenarios as S
+
+    sc = S.scenario(method="ols")  # SDP in the benchmark; OLS keeps the quick suite fast
+    fit = S.fit_logs(sc)
+    return S, sc, fit
+
+
+def _check_targets(S, summ, runs, median_max, what):
+    assert summ["collisions"] == len(runs) and summ["missed"] == 0, (what, summ)
+    assert summ["median_delay"] <= median_max, (what, summ)
+    for e in runs:
+        assert e["n_collisions"] == 1, (what, e)
+        c = e["collisions"][0]
+        assert c["delay"] >= 0.0, (what, c)          # never before the true onset
+        assert e["false_alarms_before_onset"] == 0, (what, e)
+
+
+def test_model_is_identified_not_truth(setup):
+    S, sc, _ = setup
+    true_p = sc.truth.robot.parameters.vector
+    assert not np.allclose(sc.model.standard, true_p)
+    K = np.asarray(sc.identification["drive_gains"])
+    # the Stribeck friction the model lacks biases the gains, but they stay within 10 %
+    np.testing.assert_allclose(K, sc.truth.drive_gains, rtol=0.10)
+
+
+def test_hard_collisions_quick(setup):
+    S, sc, fit = setup
+    coll = S.collision_set(sc, hard=S.hard_cases(4), pushes=[])
+    logs = [lg for _, lg in coll]
+    assert all(lg.collision.any() for lg in logs)
+    assert all(c.impact_speed >= 0.15 and c.peak_force > 100.0 for c, _ in coll), [c for c, _ in coll]
+    d1k = S.Detector(sc, BEST, fit)
+    r = S.evaluate(d1k, logs)
+    _check_targets(S, r["summary"], r["runs"], 0.010, "hard 1 kHz")
+    d100 = S.Detector(sc, BEST, [S.decimate(lg, S.DECIMATE) for lg in fit])
+    r = S.evaluate(d100, [S.decimate(lg, S.DECIMATE) for lg in logs], truth=logs)
+    _check_targets(S, r["summary"], r["runs"], 0.030, "hard 100 Hz")
+
+
+def test_pushes_quick(setup):
+    S, sc, fit = setup
+    cases = S.push_cases(4)
+    assert sorted(c.link for c in cases) == [3, 4, 5, 6] and {c.preset for c in cases} == {"ptp", "hold"}
+    coll = S.collision_set(sc, hard=[], pushes=cases)
+    for c, lg in coll:  # the simulator applied the requested force (its hold phase reaches it)
+        assert c.peak_force == pytest.approx(c.force, rel=1e-9), c
+        assert lg.collision.any() and np.abs(lg.tau_ext).max() > 0, c
+    r = S.evaluate(S.Detector(sc, BEST, fit), [lg for _, lg in coll])
+    _check_targets(S, r["summary"], r["runs"], 0.060, "pushes")
+
+
+# --------------------------------------------------------------------------- slow, full sets
+@pytest.fixture(scope="module")
+def setup_sdp():
+    import _detection_scenarios as S
+
+    sc = S.scenario(method="sdp")
+    return S, sc, S.fit_logs(sc)
+
+
+@pytest.mark.slow
+def test_full_hard_set(setup_sdp):
+    S, sc, fit = setup_sdp
+    cases = S.hard_cases(12)
+    coll = S.collision_set(sc, hard=cases, pushes=[])
+    assert len({(c.seed, c.link) for c, _ in coll}) >= 10
+    logs = [lg for _, lg in coll]
+    r = S.evaluate(S.Detector(sc, BEST, fit), logs)
+    _check_targets(S, r["summary"], r["runs"], 0.010, "hard 1 kHz")
+    d100 = S.Detector(sc, BEST, [S.decimate(lg, S.DECIMATE) for lg in fit])
+    r = S.evaluate(d100, [S.decimate(lg, S.DECIMATE) for lg in logs], truth=logs)
+    _check_targets(S, r["summary"], r["runs"], 0.030, "hard 100 Hz")
+
+
+@pytest.mark.slow
+def test_full_push_set(setup_sdp):
+    S, sc, fit = setup_sdp
+    coll = S.collision_set(sc, hard=[], pushes=S.push_cases(8))
+    forces = [c.force for c, _ in coll]
+    rises = [c.rise for c, _ in coll]
+    assert min(forces) >= 50 and max(forces) <= 150 and min(rises) >= 0.1 and max(rises) <= 0.3
+    r = S.evaluate(S.Detector(sc, BEST, fit), [lg for _, lg in coll])
+    _check_targets(S, r["summary"], r["runs"], 0.060, "pushes")
+
+
+@pytest.mark.slow
+def test_thirty_minutes_without_false_alarm(setup_sdp):
+    from mbcd.detection import evaluate_run
+
+    S, sc, fit = setup_sdp
+    det = S.Detector(sc, BEST, fit)
+    seconds, alarms = 0.0, []
+    for lg in S.held_out_free(sc, 30 * 60.0):
+        assert not lg.collision.any()
+        ev = evaluate_run(det.run(lg), lg.t, lg.collision)
+        seconds += ev["duration"]
+        alarms += ev["false_alarm_times"]
+    assert seconds >= 30 * 60.0 - 1.0
+    assert alarms == [], alarms

@@ -12,16 +12,26 @@ import numpy as np
 from ..errors import InputError
 
 
-def collision_intervals(t, collision) -> list[tuple[float, float]]:
+def collision_intervals(t, collision, *, merge_gap: float = 0.0) -> list[tuple[float, float]]:
     """[(t_start, t_end), ...] s of the runs of True in the collision flag (N,) over t (N,) s.
-    t_end is the time of the last flagged sample."""
+    t_end is the time of the last flagged sample. Intervals whose gap (next start minus
+    previous end) is <= ``merge_gap`` s are one contact: a rigid impact bounces, so its
+    flag chatters on and off for a while, and each bounce is not a new collision."""
     t = np.asarray(t, float).reshape(-1)
     c = np.asarray(collision, bool).reshape(-1)
     if c.size != t.size:
         raise InputError(f"collision flag has {c.size} samples but t has {t.size}", column="collision")
+    if not (merge_gap >= 0):
+        raise InputError(f"merge_gap {merge_gap!r} s; expected >= 0")
     d = np.diff(np.concatenate([[0], c.astype(int), [0]]))
     starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
-    return [(float(t[s]), float(t[e])) for s, e in zip(starts, ends)]
+    out: list[tuple[float, float]] = []
+    for s, e in zip(starts, ends):
+        if out and float(t[s]) - out[-1][1] <= merge_gap:
+            out[-1] = (out[-1][0], float(t[e]))
+        else:
+            out.append((float(t[s]), float(t[e])))
+    return out
 
 
 def detection_times(result) -> dict:
@@ -31,7 +41,8 @@ def detection_times(result) -> dict:
     return {"overall": d["first_time"], "joints": d["joints"]}
 
 
-def evaluate_run(result, t, collision=None, *, grace: float = 0.3, duration: float | None = None) -> dict:
+def evaluate_run(result, t, collision=None, *, grace: float = 0.3, duration: float | None = None,
+                 merge_gap: float = 0.0) -> dict:
     """Score one run's events against the true collision flag.
 
     ``result``: a :class:`DetectionResult` (run the detector with ``rearm=True`` to see every
@@ -40,9 +51,12 @@ def evaluate_run(result, t, collision=None, *, grace: float = 0.3, duration: flo
     time - t_s (s) and ``joint_delays`` the per-joint crossing times minus t_s. Events
     outside every such window are *false alarms* (a second excursion inside a window is
     the same contact, not a false alarm). ``duration`` s of motion (default
-    t[-1] - t[0]) gives ``false_alarms_per_hour``."""
+    t[-1] - t[0]) gives ``false_alarms_per_hour``. ``merge_gap`` (s): flagged intervals this
+    close are one contact (:func:`collision_intervals`), e.g. the bounces of a rigid impact.
+    Each result also reports ``false_alarms_before_onset``: false alarms before the first
+    onset (with no collision, all of them)."""
     t = np.asarray(t, float).reshape(-1)
-    intervals = [] if collision is None else collision_intervals(t, collision)
+    intervals = [] if collision is None else collision_intervals(t, collision, merge_gap=merge_gap)
     dur = float(t[-1] - t[0]) if duration is None else float(duration)
     used = set()
     collisions = []
@@ -70,6 +84,7 @@ def evaluate_run(result, t, collision=None, *, grace: float = 0.3, duration: flo
         "missed": sum(not c["detected"] for c in collisions),
         "collisions": collisions,
         "false_alarms": len(false),
+        "false_alarms_before_onset": sum(1 for x in false if not intervals or x < intervals[0][0]),
         "false_alarm_times": false,
         "duration": dur,
         "false_alarms_per_hour": false_alarm_rate(len(false), dur),
