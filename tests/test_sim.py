@@ -237,3 +237,16 @@ def test_cli_plays_the_json_written_by_excite(tmp_path):
     q_ref, _, _ = traj.evaluate(log.t)
     assert np.abs(log.q - q_ref).max() < 5e-3  # tracking error of the closed loop
     assert log.meta["sim"]["trajectory"] == "excite"
+
+
+def test_an_unstable_simulation_is_refused_not_logged(tmp_path, monkeypatch):
+    """MuJoCo resets a blown-up state with only a warning; the virtual robot must refuse the
+    run and name the time instead of logging the restart as data."""
+    from mbcd.errors import ModelError
+    from mbcd.robots import ur10e
+    from mbcd.sim import Push, simulate
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT to the working directory
+    with pytest.raises(ModelError, match=r"unstable at t = 1\.0\d* s"):
+        simulate(ur10e(), preset="hold", duration=2.0, rate=500,
+                 collisions=[Push(t=1.0, link=4, force=1e13, rise=0.01)])

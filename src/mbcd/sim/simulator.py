@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ModelError
 from ..io import Log
 from .collisions import HardCollision, Push
 from .scene import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE, build_spec, check_model, mat2quat
@@ -343,6 +343,8 @@ class VirtualRobot:
                 g = self._robot_geoms(model, b)
                 points.append(model.geom_pos[g[0]].copy() if g.size else model.body_ipos[b].copy())
         report_every = max(K // 50, 1)
+        bad_qacc = int(mj.mjtWarning.mjWARN_BADQACC)
+        d.warning[bad_qacc].number = 0
         for k in range(K):
             mj.mj_step1(model, d)
             q = d.qpos.copy()
@@ -379,6 +381,12 @@ class VirtualRobot:
                 else:
                     d.xfrc_applied[b] = 0.0
             mj.mj_step2(model, d)
+            # MuJoCo resets the state and only warns when the integration blows up (e.g. a
+            # box too stiff for the timestep): refuse the run instead of logging a restart.
+            if d.warning[bad_qacc].number:
+                raise ModelError(f"the simulation became unstable at t = {k * h:.4f} s (MuJoCo: NaN/Inf "
+                                 f"or huge acceleration at DOF {d.warning[bad_qacc].lastinfo}); expected a "
+                                 "stable run: lower the timestep, the collision stiffness or the speed")
             if logging:
                 i = k // le
                 out_q[i] = q; out_qd[i] = qd; out_qdd[i] = d.qacc
