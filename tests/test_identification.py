@@ -266,3 +266,93 @@ def test_stribeck_fit_recovers_parameters_and_round_trips(tmp_path):
     q6 = np.tile(qd[:5, :1], (1, 6))
     np.testing.assert_array_equal(m2.friction_torque(q6), m.friction_torque(q6))
     assert dead_band_sign([-0.02, -0.001, 0.0, 0.004, 0.3], 0.005).tolist() == [-1, 0, 0, 0, 1]
+
+
+# ---------------------------------------------------------------------------- bad input, CLI
+def _cli(*args):
+    from typer.testing import CliRunner
+
+    from mbcd.cli.app import app
+
+    r = CliRunner().invoke(app, [str(a) for a in args])
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception
+    assert r.exit_code == 0, r.stderr
+    return r
+
+
+def test_sdp_solver_failure_reports_its_status():
+    """An infeasible SDP (every link mass <= -1 x nominal against pseudo-inertia > 0) names the
+    solver status; data in which a joint never moves name the parameters before solving."""
+    r = ur10e()
+    r.friction_sign_velocity = 0.01
+    b = compute_base_parameters(r)
+    t, q, qd, qdd, tau = _synthetic(r, _truth(r), periods=1)
+    Wb, T = observation(r, b, q, qd, qdd, tau)
+    with pytest.raises(FitError, match=r"CLARABEL returned status '(primal_)?infeasible"):
+        sdp(Wb, T, r.n, b, r.parameters, mass_upper_factor=-1.0)
+    q[:, 0], qd[:, 0], qdd[:, 0] = 0.2, 0.0, 0.0  # joint 1 never moves: named before solving
+    Wb, T = observation(r, b, q, qd, qdd, tau)
+    with pytest.raises(FitError, match=r"do not excite .*fv_1.*fc_1"):
+        sdp(Wb, T, r.n, b, r.parameters)
+
+
+def _write_bag(path, t, names, q, qd, tau, topic):
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    JS, Header, Time = (ts.types[k] for k in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
+                                               "builtin_interfaces/msg/Time"))
+    stamps = 1_700_000_000 * 10**9 + np.round(t * 1e9).astype(np.int64)
+    with Writer(path, version=9) as w:
+        conn = w.add_connection(topic, JS.__msgtype__, typestore=ts)
+        for k, st in enumerate(stamps):
+            msg = JS(header=Header(stamp=Time(sec=int(st) // 10**9, nanosec=int(st) % 10**9), frame_id=""),
+                     name=list(names), position=np.ascontiguousarray(q[k]),
+                     velocity=np.ascontiguousarray(qd[k]), effort=np.ascontiguousarray(tau[k]))
+            w.write(conn, int(st), ts.serialize_cdr(msg, JS.__msgtype__))
+    return path
+
+
+def test_identify_cli_maps_shuffled_bag_joints_to_the_model(tmp_path):
+    """`mbcd identify` on a ROS 2 bag whose JointState lists the joints in another order
+    (and on a non-default topic): the names are mapped to the model's joints, so the model
+    predicts the true torques (would be nonsense with the bag's column order)."""
+    pytest.importorskip("rosbags", reason="rosbags is not installed")
+    r = ur10e()
+    truth = _truth(r)
+    t, q, qd, qdd, tau = _synthetic(r, truth, noise=0.0, periods=1, amp=0.8)
+    perm = [3, 0, 5, 1, 4, 2]
+    names = [r.joint_names[j] for j in perm]
+    bag = _write_bag(tmp_path / "bag", t, names, q[:, perm], qd[:, perm], tau[:, perm], "/arm/joint_states")
+    out = tmp_path / "m.json"
+    res = _cli("identify", "--robot", "ur10e", "--data", bag, "--topic", "/arm/joint_states",
+               "--method", "ols", "--out", out, "--json")
+    assert json.loads(res.stdout)["n_base"] == 58
+    model = IdentifiedModel.from_json(out)
+    pred = model.robot().inverse_dynamics(q, qd, qdd)
+    rel = np.sqrt(((pred - tau) ** 2).mean(axis=0) / (tau ** 2).mean(axis=0))
+    assert np.all(rel < 0.03), rel
+
+
+def test_drive_gains_cli_warns_on_weak_joint_1_and_fixes_it(ur10e_data):
+    """Real 14harm50sec pair (2.805 kg): joint 1 is barely loaded by the payload; OLS gives
+    K1 = 3.49 (Table 2: 10.0) with a 2 % std, and the weak payload signal flags it.
+    ``--fix-gain 1=10.0`` fixes it; the other gains move towards Table 2."""
+    d = ur10e_data / "identification_data"
+    args = ["drive-gains", "--robot", "ur10e", "--unloaded", d / "ur-20_02_19_14harm50sec.csv@195:4966",
+            "--loaded", d / "ur-20_02_19_14harm50secLoad.csv@308:5071", "--load-mass", "2.805",
+            "--format", "ur31", "--method", "ols", "--json"]
+    res = _cli(*args)
+    out = json.loads(res.stdout)
+    assert out["gains"][0] == pytest.approx(3.49, abs=0.05)
+    assert out["poorly_determined"] == [True] + [False] * 5
+    assert len(out["warnings"]) == 1 and out["warnings"][0].startswith("joint 1:")
+    assert "joint 1" in " ".join(res.stderr.split()) and "--fix-gain 1=" in " ".join(res.stderr.split())
+    assert out["payload_signal"][0] < 2.0 <= min(out["payload_signal"][1:])
+    fixed = json.loads(_cli(*args, "--fix-gain", "1=10.0").stdout)
+    assert fixed["gains"][0] == 10.0 and fixed["fixed"] == [True] + [False] * 5
+    assert fixed["warnings"] == [] and fixed["std"][0] == 0.0
+    # with K1 anchored the others are within 10 % of Table 2 (free: K2 10.79, K6 10.64)
+    np.testing.assert_allclose(fixed["gains"], K_TABLE2, rtol=0.10)

@@ -20,6 +20,17 @@ The payload is 5 kg with its centre 0.1 m off every flange axis (the paper's rem
 eq. 10: a heavy load not aligned with the end-effector axis); with a light on-axis load the
 current noise in the regressor of eq. 10 (errors in variables) biases the weakly loaded
 gains (K1, K5) by 10-40 %.
+
+Excitation: eq. 4 with random coefficients. For the Panda each joint is scaled on its own
+to its velocity (0.8 of the limit), acceleration (3 rad/s^2) and position limits
+(:func:`_coeffs`). The sim's ``excite`` preset (used for the UR10e, whose +-2 pi joints never
+hit a position limit) scales all joints by one factor, which on the Panda is set by
+joint 2 (start -0.79 rad, limit -1.76 rad) to 9 %: the arm then moves < 0.3 rad/s and
+< 1 rad/s^2, K1 comes out 1.2 for 10 and the SDP data are nearly rank deficient; no one
+identifies a robot on such a run. Period 10 s (3 periods in the 30 s run) for more
+acceleration at the same position range. Drive gains for the identification come from the
+structured TLS (errors in the currents, :func:`mbcd.identification.drive_gains.structured_tls`):
+OLS is biased by the current noise (Panda K1 -1.5 %, ~12 of its own sigmas).
 """
 from __future__ import annotations
 
@@ -27,7 +38,8 @@ import numpy as np
 import pytest
 
 from mbcd.errors import FitError
-from mbcd.identification import compute_base_parameters, identify, lmi_min_eigenvalues, process, validate
+from mbcd.identification import (compute_base_parameters, identify, lmi_min_eigenvalues, observation, process,
+                                 validate)
 from mbcd.identification.drive_gains import estimate_drive_gains
 from mbcd.robots import panda, ur10e
 
@@ -38,30 +50,54 @@ DURATION = 30.0
 CURRENT_NOISE = 0.02  # A
 PROCESSING = {"cutoff": 20.0}
 PAYLOAD_MASS = 5.0
-EXCITE = {"speed": 0.8, "accel": 3.0, "period": 15.0, "harmonics": 6}
+#: UR10e: the sim's preset (one scale for all joints; its joints have +-2 pi, so position
+#: limits do not bind); Panda: each joint scaled to its own limits (module docstring)
+EXCITE = {"ur10e": {"speed": 0.8, "accel": 3.0, "period": 15.0, "harmonics": 6},
+          "panda": {"speed": 0.8, "accel": 3.0, "period": 10.0, "harmonics": 5, "margin": 0.1}}
 
 
 def _fit(setup, method):
     f = setup["fits"][method]
     if isinstance(f, FitError):
-        if setup["robot"].name == "panda" and method == "sdp":
-            pytest.xfail(f"known: Panda SDP on this run: {f}")
         raise f
     return f
+
+
+def _coeffs(robot, seed, speed, accel, period, harmonics, margin):
+    """Random eq. 4 coefficients (wf, a, b, c), each joint scaled to its own limits: |qd| <=
+    speed * velocity limit (rad/s), |qdd| <= accel (rad/s^2), q inside the position limits
+    less ``margin`` (rad), at rest at the start pose at 0 and T. q - q_start, qd and qdd of
+    joint j are linear in (a_j, b_j) (c follows linearly), so one scale per joint is exact."""
+    from mbcd.sim.simulator import default_start_pose
+    from mbcd.sim.trajectories import fourier_poly_trajectory, polynomial_for_rest
+
+    n, q0, wf = robot.n, default_start_pose(robot), 2 * np.pi / period
+    rng = np.random.default_rng([seed, 1])
+    a, b = rng.uniform(-1, 1, (2, n, harmonics))
+    q, qd, qdd = fourier_poly_trajectory({"wf": wf, "a": a, "b": b, "c": polynomial_for_rest(a, b, wf, q0)},
+                                         np.linspace(0, period, 4001))
+    dq = q - q0
+    with np.errstate(divide="ignore"):
+        up = np.where(dq.max(0) > 0, (robot.position_upper - margin - q0) / dq.max(0), np.inf)
+        down = np.where(dq.min(0) < 0, (q0 - robot.position_lower - margin) / -dq.min(0), np.inf)
+    k = np.min([speed * robot.velocity_limit / np.abs(qd).max(0), accel / np.abs(qdd).max(0), up, down], axis=0)
+    a, b = a * k[:, None], b * k[:, None]
+    return {"wf": wf, "a": a, "b": b, "c": polynomial_for_rest(a, b, wf, q0)}
 
 
 def _run(robot, truth, seed):
     vr = sim.VirtualRobot(robot, truth, sensors=sim.SensorConfig(velocity_noise=0.0,
                                                                  current_noise=CURRENT_NOISE))
-    traj = vr.preset("excite", DURATION, np.random.default_rng([seed, 1]), **EXCITE)
+    if robot.name == "panda":
+        traj = vr.preset("excite", DURATION, None, coeffs=_coeffs(robot, seed, **EXCITE["panda"]))
+    else:
+        traj = vr.preset("excite", DURATION, np.random.default_rng([seed, 1]), **EXCITE[robot.name])
     res = vr.run(traj, DURATION, rate=RATE, seed=seed)
     assert res.log.meta["sim"]["saturated_samples"] == 0
     return res
 
 
-@pytest.fixture(scope="module", params=["ur10e", pytest.param("panda", marks=pytest.mark.xfail(
-    strict=False, reason="open: Panda drive gains miss 2 % and its SDP returns optimal_inaccurate "
-    "on this run (see the issue-4 report)"))])
+@pytest.fixture(scope="module", params=["ur10e", "panda"])
 def setup(request):
     robot = {"ur10e": ur10e, "panda": panda}[request.param]()
     payload = sim.Payload(mass=PAYLOAD_MASS, com=(0.1, 0.1, 0.1), inertia=np.diag([0.01, 0.012, 0.008]))
@@ -74,7 +110,7 @@ def setup(request):
     for s in (unloaded, loaded):
         pr = process(s.log.t, s.log.q, s.log.qd, s.log.current, **PROCESSING)
         runs.append((pr.q, pr.qd, pr.qdd, pr.tau))
-    gains = estimate_drive_gains(robot, base, runs[0], runs[1], PAYLOAD_MASS, method="ols")
+    gains = estimate_drive_gains(robot, base, runs[0], runs[1], PAYLOAD_MASS, method="tls")
     fits = {}
     for m in ("ols", "sdp"):
         try:
@@ -88,13 +124,19 @@ def setup(request):
 
 def test_drive_gains_within_2_percent(setup):
     K = setup["truth"].drive_gains
+    err = {}
     for method in ("ols", "tls", "constrained"):
-        res = setup["gains"] if method == "ols" else estimate_drive_gains(
+        res = setup["gains"] if method == "tls" else estimate_drive_gains(
             setup["robot"], setup["base"], *setup["runs"], PAYLOAD_MASS, method=method)
         np.testing.assert_allclose(res.gains, K, rtol=0.02, err_msg=method)
-        # the reported std is consistent with the error (no gain is off by > 6 sigma + 0.5 %)
-        assert (np.abs(res.gains - K) <= 6 * res.std + 0.005 * K).all(), (method, res.gains, res.std)
-        assert not res.poorly_determined.any()
+        assert not res.poorly_determined.any() and not res.warnings
+        err[method] = np.abs(res.gains / K - 1)
+    # the TLS std is consistent with its error (no gain off by > 5 sigma + 0.1 %); OLS's is
+    # not meant to be: its error is mostly the errors-in-variables bias, not covered by std
+    res = setup["gains"]
+    assert (np.abs(res.gains - K) <= 5 * res.std + 0.001 * K).all(), (res.gains, res.std)
+    # and the structured TLS removes that bias where it matters: the worst gain is better
+    assert err["tls"].max() < err["ols"].max(), err
 
 
 def test_fixed_reference_gain(setup):
@@ -140,6 +182,15 @@ def test_sdp_consistent_where_ols_need_not_be(setup):
     assert lmi_min_eigenvalues(sdp_model.standard, "full").min() >= -1e-8
     p = sdp_model.standard.reshape(-1, 14)
     assert (p[:, 10:13] >= -1e-8).all()
-    ols_model, _ = _fit(setup, "ols")
+    ols_model, ols_fit = _fit(setup, "ols")
     # OLS standard vector (dependent parameters nominal) reports its own LMI values; no claim
     lmi_min_eigenvalues(ols_model.standard, "full")
+    # the SDP reached its optimum: the (consistent) truth is a feasible point, so the SDP's
+    # residual cannot exceed the truth's on the same data; and it cannot beat OLS
+    robot, truth = setup["robot"], setup["truth"]
+    assert lmi_min_eigenvalues(truth.robot.parameters.vector, "full").min() > 1e-7
+    q, qd, qdd, cur = setup["runs"][0]
+    Wb, T = observation(robot, setup["base"], q, qd, qdd, cur * setup["gains"].gains)
+    ssr = {k: float(np.sum((T - Wb @ v) ** 2)) for k, v in
+           (("sdp", sdp_fit.pi_b), ("ols", ols_fit.pi_b), ("truth", setup["base"].to_base(truth.robot.parameters.vector)))}
+    assert ssr["ols"] * (1 - 1e-9) <= ssr["sdp"] <= ssr["truth"] * (1 + 1e-6), ssr

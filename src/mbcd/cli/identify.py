@@ -9,14 +9,18 @@ import typer
 from .common import console, err_console, parse_floats, print_json
 
 
-def _read(spec: str, format: Optional[str], rows: Optional[str], drive_gains=None):
+def _read(spec: str, format: Optional[str], rows: Optional[str], drive_gains=None, *,
+          joint_names=None, topic: Optional[str] = None):
+    """Read FILE or FILE@A:B; ``joint_names``/``topic`` map a ROS 2 bag's JointState names
+    to the model's joint order (ignored by the other formats)."""
     from ..errors import InputError
     from ..io import read_log, split_data_spec
 
     path, r = split_data_spec(spec)
     if r is not None and rows is not None:
         raise InputError("give the row range either as FILE@A:B or with --rows, not both", file=path)
-    return read_log(path, format=format, rows=r if r is not None else rows, drive_gains=drive_gains)
+    return read_log(path, format=format, rows=r if r is not None else rows, drive_gains=drive_gains,
+                    joint_names=joint_names, topic=topic)
 
 
 def register(app: typer.Typer) -> None:
@@ -67,15 +71,25 @@ def register(app: typer.Typer) -> None:
         rows_unloaded: Optional[str] = typer.Option(None, "--rows-unloaded", help="A:B (1-based, inclusive)"),
         rows_loaded: Optional[str] = typer.Option(None, "--rows-loaded", help="A:B (1-based, inclusive)"),
         method: Optional[str] = typer.Option(None, "--method", help="ols | tls | constrained (default: all)"),
+        fix_gain: List[str] = typer.Option([], "--fix-gain",
+                                           help="J=K: joint J's gain (1-based) known a priori, N*m/A, "
+                                                "e.g. 1=10.0 (repeatable)"),
         json_out: bool = typer.Option(False, "--json"),
     ):
-        """Drive gains K (N*m/A) from an unloaded and a loaded run (eqs. 9-10)."""
+        """Drive gains K (N*m/A) from an unloaded and a loaded run (eqs. 9-10).
+
+        Warns (stderr; "warnings" in --json) about gains the payload does not determine."""
+        from ..errors import InputError
         from ..identification import compute_base_parameters, process
-        from ..identification.drive_gains import METHODS, estimate_drive_gains
+        from ..identification.drive_gains import METHODS, estimate_drive_gains, parse_fixed_gains
         from ..identification.estimation import DEFAULT_SIGN_VELOCITY
         from ..robots import load_robot
 
         r = load_robot(robot)
+        try:
+            fixed = parse_fixed_gains(fix_gain, r.n_joints)
+        except ValueError as exc:
+            raise InputError(f"--fix-gain: {exc}") from None
         r.friction_sign_velocity = DEFAULT_SIGN_VELOCITY
         base = compute_base_parameters(r)
         runs = []
@@ -84,8 +98,11 @@ def register(app: typer.Typer) -> None:
             pr = process(log.t, log.q, log.qd, log.current, file=log.meta.get("source"))
             runs.append((pr.q, pr.qd, pr.qdd, pr.tau))
         methods = METHODS if method is None else (method,)
-        results = {m: estimate_drive_gains(r, base, runs[0], runs[1], load_mass, method=m).summary()
-                   for m in methods}
+        results = {m: estimate_drive_gains(r, base, runs[0], runs[1], load_mass, method=m,
+                                           fixed=fixed).summary() for m in methods}
+        warnings = list(dict.fromkeys(w for d in results.values() for w in d["warnings"]))
+        for w in warnings:
+            err_console.print(f"warning: {w}")
         if json_out:
             print_json(results if method is None else results[method])
         else:
@@ -105,6 +122,8 @@ def register(app: typer.Typer) -> None:
                                                    help="SDP: 0 <= m <= FACTOR * nominal mass"),
         sign_velocity: float = typer.Option(0.01, "--sign-velocity",
                                             help="v_s of the smooth Coulomb sign tanh(qd/v_s), rad/s (0: sign)"),
+        topic: Optional[str] = typer.Option(None, "--topic",
+                                            help="ROS 2 bag: JointState topic (default: the bag's only one)"),
         out: Path = typer.Option(..., "--out", help="MODEL.json"),
         overwrite: bool = typer.Option(False, "--overwrite"),
         json_out: bool = typer.Option(False, "--json"),
@@ -118,7 +137,7 @@ def register(app: typer.Typer) -> None:
         if rows is not None and len(data) > 1:
             raise InputError("--rows is for a single --data run; use FILE@A:B for several")
         K = parse_floats(drive_gains, r.n_joints, "--drive-gains")
-        logs = [_read(d, format, rows) for d in data]
+        logs = [_read(d, format, rows, joint_names=r.joint_names, topic=topic) for d in data]
         model, fit = run_identify(r, logs, method=method, consistency=consistency, drive_gains=K,
                                   friction_sign_velocity=sign_velocity, mass_upper_factor=mass_bound)
         model.to_json(out, overwrite=overwrite)

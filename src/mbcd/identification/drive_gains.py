@@ -10,8 +10,26 @@ known payload mass m_l (kg)::
 
 (signs arranged so that K multiplies the measured currents, tau = K * i). I_u, I_l are the
 stacked currents placed in joint columns: row k*n+j holds i_j(k) in column j.
-Variants: ``'ols'`` (least squares), ``'tls'`` (total least squares on [A | y], smallest
-right singular vector) and ``'constrained'`` (least squares with K >= k_min > 0, cvxpy).
+Variants: ``'ols'`` (least squares), ``'tls'`` (structured total least squares: the errors
+are where they are, in the measured currents; see below) and ``'constrained'`` (least
+squares with K >= k_min > 0, cvxpy).
+
+Why TLS (Gautier and Briot 2014; the paper after eq. 10): the currents appear in the
+matrix of eq. 10, so their noise biases least squares (errors in variables): the gain of a
+weakly loaded joint is pulled towards 0. On the virtual Panda (0.02 A current noise) OLS
+gives K1 = 9.85 for 10.0 (12 of its own sigmas; every gain is 0.1-1.5 % low) and 1.2
+with a barely moving arm.
+:func:`structured_tls` corrects only the current entries, ``min sum_j w_j ||di_j||^2``
+subject to ``K_j (i_j + di_j) = W_j pi + payload_j`` exactly, which is the maximum
+likelihood estimate for white current noise of variance 1/w_j (w_j re-estimated from the
+residuals); the regressor columns (filtered q, qd, qdd) are taken as exact. It gives
+K1 = 10.03 there (all gains within 3 of its sigmas). The classic TLS on the column-scaled [A | y] is not used: it treats the
+exact regressor columns as noisy too and its result depends on the column scaling. The
+TLS gains are positive by construction (1/K_j is bounded > 0), which answers the paper's
+remark that TLS can return negative gains. Its weights assume the residual is current
+noise; on real data it is mostly model error, and there TLS is no better than OLS: on the
+paper's 14harm50sec pair it gives K1 = 10.8 (Table 2: 10.0, OLS 3.49) but K2 = 12.4
+(Table 2: 10.70, OLS 10.79). Report both; fix known gains.
 
 Identifiability: each gain gets a standard deviation from the least-squares covariance
 ``s^2 (A^T A)^-1`` (s^2 = residual variance) and a relative one std/|K|. A gain is only as
@@ -23,22 +41,29 @@ Table 2's 10.0 (errors in the currents and model errors bias a weakly anchored g
 virtual robot shows the same with a light on-axis load). The paper's Table 2 has
 K1 = 10.0000 exactly: a reference gain fixed a priori. ``fixed={j: K_j}`` (0-based joint
 index) moves such gains to the known side of eq. 10; :data:`POORLY_DETERMINED` is the
-relative std above which :attr:`DriveGainResult.poorly_determined` flags a joint.
+relative std above which :attr:`DriveGainResult.poorly_determined` flags a joint, and
+:data:`WEAK_PAYLOAD_SIGNAL` the ratio of the payload's torque RMS on a joint to that
+joint's residual RMS below which it is flagged too (the std alone misses bias: the real K1
+has a 2 % std but a payload torque RMS of only 1.4 times its residual RMS (OLS; 4.8-7.3
+on joints 2-6; the virtual robots: >= 8).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from ..errors import FitError
 from ..model.parameters import PARAMETERS_PER_JOINT
 from .base_parameters import BaseParameters
-from .estimation import check_excitation
+from .estimation import check_excitation, reduce_least_squares
 
 METHODS = ("ols", "tls", "constrained")
 #: relative standard deviation of a gain above which it is reported as poorly determined
 POORLY_DETERMINED = 0.05
+#: RMS(payload torque) / RMS(residual) of a joint below which its gain is not determined
+WEAK_PAYLOAD_SIGNAL = 2.0
 
 
 @dataclass
@@ -58,14 +83,45 @@ class DriveGainResult:
     relative_std: np.ndarray | None = None
     fixed: np.ndarray | None = None
     condition: float = float("nan")
+    payload_torque_rms: np.ndarray | None = None
+    joint_residual_rms: np.ndarray | None = None
+
+    @property
+    def payload_signal(self) -> np.ndarray:
+        """(n,) RMS of the payload's torque on each joint in the loaded run over that joint's
+        residual RMS (both N*m): how well the load anchors K_j (inf when no residual)."""
+        if self.payload_torque_rms is None or self.joint_residual_rms is None:
+            return np.full(self.gains.size, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.joint_residual_rms > 0,
+                            self.payload_torque_rms / np.where(self.joint_residual_rms > 0,
+                                                               self.joint_residual_rms, 1.0), np.inf)
 
     @property
     def poorly_determined(self) -> np.ndarray:
-        """(n,) bool: free gains whose relative std exceeds :data:`POORLY_DETERMINED`."""
-        if self.relative_std is None:
-            return np.zeros(self.gains.size, bool)
+        """(n,) bool: free gains whose relative std exceeds :data:`POORLY_DETERMINED` or whose
+        :attr:`payload_signal` is below :data:`WEAK_PAYLOAD_SIGNAL`."""
         free = ~self.fixed if self.fixed is not None else np.ones(self.gains.size, bool)
-        return free & ~(self.relative_std <= POORLY_DETERMINED)
+        weak = ~(self.payload_signal >= WEAK_PAYLOAD_SIGNAL)
+        if self.relative_std is not None:
+            weak |= ~(self.relative_std <= POORLY_DETERMINED)
+        return free & weak
+
+    @property
+    def warnings(self) -> list[str]:
+        """One message per :attr:`poorly_determined` joint (1-based), naming the evidence."""
+        out = []
+        sig = self.payload_signal
+        for j in np.flatnonzero(self.poorly_determined):
+            rel = None if self.relative_std is None else self.relative_std[j]
+            out.append(
+                f"joint {j + 1}: drive gain K{j + 1} = {self.gains[j]:.4g} N*m/A is poorly determined: "
+                f"the payload torque RMS on this joint is {sig[j]:.2g} times its residual RMS "
+                f"(expected >= {WEAK_PAYLOAD_SIGNAL:g}), relative std "
+                f"{'n/a' if rel is None else f'{100 * rel:.2g} %'} (expected <= "
+                f"{100 * POORLY_DETERMINED:g} %); use a heavier or off-axis load, a trajectory that "
+                f"moves this joint more, or fix the gain (e.g. --fix-gain {j + 1}=VALUE)")
+        return out
 
     def summary(self) -> dict:
         def fin(v):
@@ -75,6 +131,8 @@ class DriveGainResult:
                 "std": fin(self.std), "relative_std": fin(self.relative_std),
                 "fixed": None if self.fixed is None else self.fixed.tolist(),
                 "poorly_determined": self.poorly_determined.tolist(),
+                "payload_signal": fin(self.payload_signal),
+                "warnings": self.warnings,
                 "condition": float(self.condition),
                 "payload": self.payload.tolist(), "residual_rms": self.residual_rms}
 
@@ -127,6 +185,114 @@ def parse_fixed_gains(specs, n_joints: int) -> dict:
     return out
 
 
+def structured_tls(A_all, y_all, s_all, n_joints: int, gains0, fixed: dict | None = None,
+                   iterations: int = 3):
+    """Structured TLS of eq. 10 with the errors in the currents only (module docstring).
+
+    ``A_all, y_all, s_all`` from :func:`drive_gain_system`; ``gains0`` (n,) N*m/A a start
+    (e.g. OLS; non-positive entries are replaced by the median of the positive ones);
+    ``fixed`` {joint index: K_j}. With u_j = 1/K_j the current of row (sample k, joint j)
+    is predicted as ``u_j (a x + c)`` (a: the regressor row of the base and payload
+    parameters x, c = W_lk m the known mass's torque), and ``sum_j w_j ||i_j - u_j (A_j x +
+    c_j)||^2`` is minimised: exactly over x for given u (variable projection, normal
+    equations from per-joint Gram matrices), by trust-region least squares over u > 0;
+    ``w_j`` = 1 / the residual variance of joint j's current (A^2), re-estimated
+    ``iterations`` times.
+
+    Returns ``(x (m,), K (n,), std_K (n,), sigma_i (n,) A)``; std from the Gauss-Newton
+    covariance of (x, u) (white-noise approximation, like the OLS std)."""
+    import scipy.linalg
+    import scipy.optimize
+
+    n = n_joints
+    m = A_all.shape[1] - n
+    rows = A_all.shape[0]
+    if rows % n:
+        raise ValueError("eq. 10 rows must be a multiple of the number of joints")
+    s = s_all[:m]
+    A1 = (A_all[:, :m] / s).reshape(rows // n, n, m)
+    cur = -A_all[np.arange(rows), m + np.tile(np.arange(n), rows // n)].reshape(-1, n)
+    c = -np.asarray(y_all, float).reshape(-1, n)
+    G, g, h = np.empty((n, m, m)), np.empty((n, m)), np.empty((n, m))
+    for j in range(n):
+        Aj = np.ascontiguousarray(A1[:, j])
+        G[j], g[j], h[j] = Aj.T @ Aj, Aj.T @ cur[:, j], Aj.T @ c[:, j]
+    fixed = dict(fixed or {})
+    free = np.array([j not in fixed for j in range(n)])
+    K0 = np.asarray(gains0, float).copy()
+    pos = K0[K0 > 0]
+    K0[~(K0 > 0)] = np.median(pos) if pos.size else 1.0
+    for j, v in fixed.items():
+        K0[j] = float(v)
+    u = 1.0 / K0
+
+    def solve_x(uu, w):
+        H = np.einsum("j,jab->ab", w * uu ** 2, G)
+        b = ((w * uu)[:, None] * (g - uu[:, None] * h)).sum(0)
+        try:  # H is SPD when the data excite every parameter (checked by drive_gain_system)
+            return scipy.linalg.cho_solve(scipy.linalg.cho_factor(H), b), b
+        except np.linalg.LinAlgError:
+            return np.linalg.lstsq(H, b, rcond=None)[0], b
+
+    A1f = A1.reshape(rows, m)
+    ic, cc = np.einsum("kj,kj->j", cur, c), np.einsum("kj,kj->j", c, c)
+
+    def normal_blocks(uu, w):
+        """x(u) and the Gauss-Newton blocks of (x, u) from the Gram matrices (no (rows, m)
+        products): H_xx, H_xu, diag H_uu, and the gradient over u at x(u) (envelope)."""
+        x, _ = solve_x(uu, w)
+        Gx = G @ x
+        pp = Gx @ x + 2 * (h @ x) + cc              # sum over samples of (a x + c)^2, (N*m)^2
+        pi_ = g @ x + ic                             # sum of (a x + c) i
+        Hxx = np.einsum("j,jab->ab", w * uu ** 2, G)
+        Hxu = ((Gx + h) * (w * uu)[:, None]).T       # (m, n)
+        grad = -w * (pi_ - uu * pp)
+        return x, Hxx, Hxu, w * pp, grad
+
+    w = np.ones(n)
+    fidx = np.flatnonzero(free)
+    for _ in range(max(int(iterations), 1)):
+        # variable projection + Gauss-Newton on u = 1/K: x is eliminated exactly, the step
+        # solves the Schur complement of the (x, u) normal matrix; halved to keep u > 0
+        for _it in range(100):
+            if not fidx.size:
+                break
+            x, Hxx, Hxu, huu, grad = normal_blocks(u, w)
+            Hf = Hxu[:, fidx]
+            S = np.diag(huu[fidx]) - Hf.T @ np.linalg.solve(Hxx, Hf)
+            du = -np.linalg.solve(S, grad[fidx])
+            t = 1.0
+            while np.any(u[fidx] + t * du <= 0) and t > 1e-6:
+                t *= 0.5
+            u[fidx] += t * du
+            if np.max(np.abs(t * du) / u[fidx]) < 1e-13:
+                break
+        x, _ = solve_x(u, w)
+        pred = (A1f @ x).reshape(-1, n) + c   # a x + c per (sample, joint), N*m
+        rho = cur - u * pred
+        sig2 = np.mean(rho ** 2, axis=0)
+        if np.any(sig2 <= 0):
+            break
+        w = 1.0 / sig2
+    # Gauss-Newton covariance of (x, u_free) for the weighted residual sqrt(w_j) rho: the
+    # Jacobian blocks are -sqrt(w_j) u_j a (x) and -sqrt(w_j) (a x + c) (u_j), so J^T J
+    # follows from the per-joint Gram matrices without forming the (rows, m + n) Jacobian
+    Gp = G @ x + h                                            # (n, m): A_j^T (A_j x + c_j)
+    JtJ = np.zeros((m + n, m + n))
+    JtJ[:m, :m] = np.einsum("j,jab->ab", w * u ** 2, G)
+    JtJ[:m, m:] = (Gp * (w * u)[:, None]).T
+    JtJ[m:, :m] = JtJ[:m, m:].T
+    JtJ[m + np.arange(n), m + np.arange(n)] = w * np.sum(pred ** 2, axis=0)
+    idx = np.r_[np.arange(m), m + np.flatnonzero(free)]
+    dof = max(rows - idx.size, 1)
+    s2 = float(np.sum(w * rho ** 2)) / dof
+    cov = s2 * np.linalg.pinv(JtJ[np.ix_(idx, idx)])
+    std_u = np.zeros(n)
+    std_u[free] = np.sqrt(np.clip(np.diag(cov)[m:], 0, None))
+    K = 1.0 / u
+    return x / s, K, std_u / u ** 2, np.sqrt(sig2)
+
+
 def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mass: float,
                          method: str = "ols", min_gain: float = 1e-3,
                          fixed: dict | None = None) -> DriveGainResult:
@@ -134,8 +300,9 @@ def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mas
 
     ``fixed``: {joint index (0-based): K_j} gains known a priori (e.g. the reference gain
     K1 = 10 of the paper's Table 2); they are moved to the left side of eq. 10. The std of
-    each free gain comes from the OLS covariance at the solution (for 'tls' and
-    'constrained' too, as an approximation)."""
+    each free gain comes from the OLS covariance at the solution ('constrained' too, as an
+    approximation; 'tls': the covariance of :func:`structured_tls`). The result also carries
+    each joint's payload torque RMS and residual RMS (:attr:`DriveGainResult.payload_signal`)."""
     if method not in METHODS:
         raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")
     if not load_mass > 0:
@@ -157,22 +324,22 @@ def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mas
     A, s = A_all[:, keep], s_all[keep]
     nf = int((~fixed_mask).sum())
     As = A / s
+    Rs, Qty = reduce_least_squares(As, y)  # full column rank: checked by drive_gain_system
+    z_ols = scipy.linalg.lstsq(Rs, Qty)[0]
     if method == "ols":
-        z, *_ = np.linalg.lstsq(As, y, rcond=None)
+        z = z_ols
     elif method == "tls":
-        ys = np.linalg.norm(y)
-        _, _, Vt = np.linalg.svd(np.column_stack([As, y / ys]), full_matrices=False)
-        v = Vt[-1]
-        if abs(v[-1]) < 1e-12:
-            raise FitError("total least squares is degenerate (the load does not change the torques)")
-        z = -v[:-1] / v[-1] * ys
+        z = z_ols  # OLS start
+        K0 = np.empty(n)
+        K0[~fixed_mask] = (z / s)[-nf:] if nf else []
+        x1, K_tls, std_tls, _ = structured_tls(A_all, y_all, s_all, n, K0, fixed)
+        z = np.r_[x1, K_tls[~fixed_mask]] * s
     else:
         import cvxpy as cp
 
         zv = cp.Variable(A.shape[1])
-        Q, R = np.linalg.qr(As)
         cons = [zv[-nf:] >= min_gain * s[-nf:]] if nf else []
-        prob = cp.Problem(cp.Minimize(cp.sum_squares(R @ zv - Q.T @ y)), cons)
+        prob = cp.Problem(cp.Minimize(cp.sum_squares(Rs @ zv - Qty)), cons)
         prob.solve(solver="CLARABEL")
         if prob.status != "optimal":
             raise FitError(f"constrained drive-gain fit: solver CLARABEL returned status '{prob.status}'")
@@ -186,14 +353,21 @@ def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mas
     res = A @ x - y
     dof = max(A.shape[0] - A.shape[1], 1)
     s2 = float(res @ res) / dof
-    sv = np.linalg.svd(As, compute_uv=False)
-    cov_z = s2 * np.linalg.pinv(As.T @ As)
+    sv = np.linalg.svd(Rs, compute_uv=False)  # the singular values of As
+    cov_z = s2 * np.linalg.pinv(Rs.T @ Rs)
     std_x = np.sqrt(np.clip(np.diag(cov_z), 0, None)) / s
     std = np.zeros(n)
     std[~fixed_mask] = std_x[-nf:] if nf else []
+    if method == "tls":
+        std = std_tls
+    # how strongly the load anchors each gain: its torque on joint j against j's residual
+    nu = unloaded[0].shape[0] * n
+    tau_load = (A_all[nu:, r:r + 9] @ x[r:r + 9] - y_all[nu:]).reshape(-1, n)
+    payload_rms = np.sqrt(np.mean(tau_load ** 2, axis=0))
+    joint_res = np.sqrt(np.mean(res.reshape(-1, n) ** 2, axis=0))
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(K != 0, std / np.abs(K), np.inf)
     return DriveGainResult(gains=K, method=method, payload=payload, pi_b=x[:r],
                            residual_rms=float(np.sqrt(np.mean(res ** 2))), std=std,
-                           relative_std=rel, fixed=fixed_mask,
-                           condition=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))
+                           relative_std=rel, fixed=fixed_mask, payload_torque_rms=payload_rms,
+                           joint_residual_rms=joint_res, condition=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))

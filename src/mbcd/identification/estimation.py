@@ -8,8 +8,10 @@
   (eq. 7) or full (eq. 8, pseudo-inertia >= 0) consistency per link, J >= 0, fv >= 0,
   fc >= 0 and optional mass bounds, on the base parameters plus free dependent parameters
   mapped to standard ones (Sousa and Cortesao 2014). The least-squares term is reduced by
-  an economic QR of W_b first (``min ||R pi_b - Q^T T||``): on the raw tall form Clarabel
-  returns ``optimal_inaccurate``;
+  an economic QR of W_b first (``min ||R pi_b - Q^T T||``, R from the Cholesky factor of the
+  column-scaled normal matrix, objective in units of the residual variance): on the raw tall
+  form, or in raw units on poorly excited data, Clarabel returns ``optimal_inaccurate``,
+  which is refused with the status in the message;
 - :func:`check_excitation`: rank-deficient data raise :class:`FitError` naming the base
   parameters the data do not excite.
 
@@ -73,6 +75,13 @@ def check_excitation(Wb, base: BaseParameters, tol: float = EXCITATION_TOLERANCE
     labels = base.labels
     zero = np.flatnonzero(norms <= 1e-12 * max(norms.max(), 1e-300))
     scaled = Wb / np.where(norms > 0, norms, 1.0)
+    if scaled.shape[0] > scaled.shape[1]:
+        # any square F with F^T F = W^T W has the same pivoted-QR diagonal and pivots as W
+        # (they depend on the Gram matrix only); the Gram matrix costs ~50x less than a QR
+        # of the tall W. Its rounding (~1e-16 relative) limits the resolvable |R_kk|/|R_00|
+        # to ~1e-8, well below ``tol``.
+        lam, V = np.linalg.eigh(scaled.T @ scaled)
+        scaled = np.sqrt(np.clip(lam, 0, None))[:, None] * V.T
     _, R, P = scipy.linalg.qr(scaled, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     r = int(np.sum(d > tol * d[0])) if d.size else 0
@@ -101,12 +110,34 @@ def _finish(Wb, T, pi_b, n_joints, method, cov=None, **kw) -> Fit:
                method=method, **kw)
 
 
+def reduce_least_squares(A, y):
+    """(R (p, p), Q^T y (p,)) with ``||A x - y||^2 = ||R x - Q^T y||^2 + const`` for a tall
+    full-rank A (rows, p): the economic QR reduction used before the SDP, computed from the
+    Cholesky factor of A^T A (R = chol, Q^T y = R^-T A^T y), ~50x faster than a QR of the
+    tall matrix. Call on column-scaled A (then cond(A^T A) = cond(A)^2 stays far from
+    1/eps); falls back to QR when A^T A is not numerically positive definite."""
+    A = np.asarray(A, float)
+    y = np.asarray(y, float)
+    try:
+        R = scipy.linalg.cholesky(A.T @ A, lower=False)
+        return R, scipy.linalg.solve_triangular(R, A.T @ y, trans="T")
+    except np.linalg.LinAlgError:
+        Q, R = np.linalg.qr(A)
+        return R, Q.T @ y
+
+
 def _lstsq_scaled(A, y):
-    """Least squares with column scaling (better conditioning)."""
+    """Least squares with column scaling (better conditioning): Cholesky of the scaled
+    normal matrix (fast for tall A), minimum-norm lstsq when that is singular."""
     s = np.linalg.norm(A, axis=0)
     s[s == 0] = 1.0
-    x, *_ = np.linalg.lstsq(A / s, y, rcond=None)
-    return x / s
+    As = A / s
+    try:
+        c = scipy.linalg.cho_factor(As.T @ As)
+        return scipy.linalg.cho_solve(c, As.T @ y) / s
+    except np.linalg.LinAlgError:
+        x, *_ = np.linalg.lstsq(As, y, rcond=None)
+        return x / s
 
 
 def ols(Wb, T, n_joints: int, base: BaseParameters | None = None, nominal=None) -> Fit:
@@ -205,8 +236,7 @@ def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str
     # scale columns so that the reduced problem is well conditioned
     s = np.linalg.norm(Wb_w, axis=0)
     s[s == 0] = 1.0
-    Q, R = np.linalg.qr(Wb_w / s)
-    y = Q.T @ T_w
+    R, y = reduce_least_squares(Wb_w / s, T_w)
     r, d = base.n_base, base.dependent_indices.size
     z = cp.Variable(r)      # scaled base parameters: pi_b = z / s
     pd = cp.Variable(d)
@@ -220,7 +250,13 @@ def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str
     pi = Sb @ pi_b + M @ pd
     pd_nom = nom[base.dependent_indices]
     scale_reg = dependent_weight * float(np.mean(np.diag(R.T @ R)))
-    obj = cp.sum_squares(R @ z - y) + scale_reg * cp.sum_squares(pd - pd_nom)
+    # objective in units of the least-squares residual variance s^2 (N*m)^2, so that one
+    # unit is one standard deviation squared of the fit: a chi^2-sized number whatever the
+    # torque units. Raw (N*m)^2 (1e4-1e7) makes Clarabel stop at 'optimal_inaccurate' on
+    # poorly excited data; dividing by ||Q^T T||^2 instead makes its tolerances too coarse
+    # (a wrong 'optimal' 100 sigma from the optimum on the virtual UR10e).
+    s2 = max(float(T_w @ T_w - y @ y), 1e-12 * float(T_w @ T_w), 1e-300) / max(Wb.shape[0] - r, 1)
+    obj = (cp.sum_squares(R @ z - y) + scale_reg * cp.sum_squares(pd - pd_nom)) / s2
     basis = pseudo_inertia_basis() if consistency == "full" else _semi_basis()
     cons = []
     for j in range(n_joints):
