@@ -18,6 +18,7 @@ set(MBCD_CORE_SOURCES
   src/rnea.cpp
   src/coriolis_transpose.cpp
   src/regressor.cpp
+  src/kinematics.cpp
 )
 foreach(extra IN LISTS MBCD_CORE_EXTRA_SOURCES)
   list(APPEND MBCD_CORE_SOURCES ${extra})

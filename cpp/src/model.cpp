@@ -17,7 +17,8 @@ DataImpl::DataImpl(const ModelImpl& m)
       tmp_a(m.pin.nv), tmp_b(m.pin.nv), tau_friction(m.pin.nv), q_shift(m.pin.nq),
       momentum_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()),
       gravity_sum(static_cast<std::size_t>(m.pin.njoints), pinocchio::Force::Zero()),
-      axes_world(static_cast<std::size_t>(m.pin.nv), pinocchio::Motion::Zero()) {}
+      axes_world(static_cast<std::size_t>(m.pin.nv), pinocchio::Motion::Zero()),
+      frame_jacobian(Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, m.pin.nv)) {}
 
 // Checks the parsed model is a serial chain of 1-DoF revolute joints and fills
 // the mbcd-specific fields. `source` names the file in messages.
@@ -93,6 +94,20 @@ Model::~Model() = default;
 int Model::nv() const noexcept { return impl_->pin.nv; }
 const std::vector<std::string>& Model::joint_names() const noexcept { return impl_->joint_names; }
 const std::vector<std::string>& Model::link_names() const noexcept { return impl_->link_names; }
+
+int Model::frame_id(const std::string& name) const {
+  const auto& frames = impl_->pin.frames;
+  // A link (BODY) wins over a joint or fixed-joint frame of the same name.
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i].name == name && frames[i].type == pinocchio::BODY) return static_cast<int>(i);
+  }
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i].name == name) return static_cast<int>(i);
+  }
+  std::string list;
+  for (const auto& f : frames) list += (list.empty() ? "" : ", ") + f.name;
+  throw std::invalid_argument("frame '" + name + "' is not a frame of the model; frames are " + list);
+}
 
 Vector Model::standard_parameters() const {
   const auto& m = impl_->pin;

@@ -68,6 +68,12 @@ class Model {
   /// Name of the body moved by each joint (URDF child link).
   const std::vector<std::string>& link_names() const noexcept;
 
+  /// Index of the frame called `name` for the kinematics functions (mbcd/kinematics.hpp):
+  /// a URDF link or joint (fixed links such as tool0 included), an MJCF body or site. A
+  /// link wins over a joint frame of the same name. Throws std::invalid_argument naming
+  /// `name` and listing the model's frames when there is none.
+  int frame_id(const std::string& name) const;
+
   /// Standard parameters, 14*n (eq. 3), inertia about each joint frame origin.
   Vector standard_parameters() const;
   /// Replace all 14*n parameters (setup time: may allocate). Throws

@@ -37,6 +37,7 @@ struct DataImpl {
   pinocchio::container::aligned_vector<pinocchio::Force> momentum_sum;   // subtree sum of I v, per body
   pinocchio::container::aligned_vector<pinocchio::Force> gravity_sum;    // subtree sum of gravity wrenches
   pinocchio::container::aligned_vector<pinocchio::Motion> axes_world;    // S_i in the world frame
+  Eigen::Matrix<double, 6, Eigen::Dynamic> frame_jacobian;              // 6 x n, frame_position_jacobian
 };
 
 /// Pinocchio orders a body's dynamic parameters [m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]

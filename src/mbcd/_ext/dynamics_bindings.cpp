@@ -4,6 +4,7 @@
 
 #include "batch.hpp"
 #include "mbcd/dynamics.hpp"
+#include "mbcd/kinematics.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -15,6 +16,15 @@ using CVec = Eigen::Ref<const Eigen::VectorXd>;
 
 void check_q(const mbcd::Model& m, const CVec& v, const char* name) {
   mbcd::py::check_size(v.size(), m.nv(), name);
+}
+
+// The kinematics functions take the id unchecked (noexcept): check it here.
+void check_frame(const mbcd::Model& m, int frame_id) {
+  if (frame_id < 0 || frame_id >= mbcd::frame_count(m)) {
+    throw nb::index_error(("frame id " + std::to_string(frame_id) + " is out of range; the model has " +
+                           std::to_string(mbcd::frame_count(m)) + " frames (use Model.frame_id(name))")
+                              .c_str());
+  }
 }
 
 template <class F>
@@ -79,7 +89,13 @@ void bind_dynamics(nb::module_& m) {
       .def_prop_ro("position_lower", &mbcd::Model::position_lower)
       .def_prop_ro("position_upper", &mbcd::Model::position_upper)
       .def_prop_ro("velocity_limit", &mbcd::Model::velocity_limit)
-      .def_prop_ro("effort_limit", &mbcd::Model::effort_limit);
+      .def_prop_ro("effort_limit", &mbcd::Model::effort_limit)
+      .def("frame_id", &mbcd::Model::frame_id, "name"_a,
+           "Index of a frame (URDF link or joint, MJCF body or site); ValueError listing the frames if unknown.")
+      .def_prop_ro("frame_names", [](const mbcd::Model& self) { return mbcd::frame_names(self); },
+                   "Names of all frames, indexed by frame id.")
+      .def_prop_ro("flange_frame_id", [](const mbcd::Model& self) { return mbcd::flange_frame_id(self); },
+                   "Default flange frame: the last link attached to the last joint (UR10e tool0).");
 
   nb::class_<mbcd::Data>(m, "Data", "Workspace for the dynamics functions of one Model.")
       .def(nb::init<const mbcd::Model&>(), "model"_a)
@@ -164,7 +180,63 @@ void bind_dynamics(nb::module_& m) {
         },
         "model"_a, "data"_a, "q"_a, "qd"_a, "qdd"_a, "Y(q, qd, qdd), n x 14n (eq. 2).");
 
+  m.def("frame_position",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, int frame_id) {
+          check_q(model, q, "q");
+          check_frame(model, frame_id);
+          Eigen::VectorXd p(3);
+          mbcd::frame_position(model, data, q, frame_id, p);
+          return p;
+        },
+        "model"_a, "data"_a, "q"_a, "frame_id"_a, "World position of a frame's origin, m (3,).");
+  m.def("frame_position_jacobian",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, int frame_id) {
+          check_q(model, q, "q");
+          check_frame(model, frame_id);
+          Eigen::MatrixXd J(3, model.nv());
+          mbcd::frame_position_jacobian(model, data, q, frame_id, J);
+          return J;
+        },
+        "model"_a, "data"_a, "q"_a, "frame_id"_a, "dp/dq of a frame's origin in the world frame, m/rad (3, n).");
+
   // ---- batch versions over (N, n) arrays, looping in C++ ----
+  m.def("frame_position_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, int frame_id) {
+          const std::size_t n = static_cast<std::size_t>(model.nv());
+          auto Q = mbcd::py::rows(q, n, "q");
+          check_frame(model, frame_id);
+          auto out = mbcd::py::new_array({q.shape(0), std::size_t(3)});
+          Eigen::VectorXd qi(n), p(3);
+          {
+            nb::gil_scoped_release release;
+            for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+              qi = Q.row(k).transpose();
+              mbcd::frame_position(model, data, qi, frame_id, p);
+              Eigen::Map<Eigen::Vector3d>(out.data() + 3 * k) = p;
+            }
+          }
+          return nb::cast(out);
+        },
+        "model"_a, "data"_a, "q"_a, "frame_id"_a, "(N, 3) frame positions, m.");
+  m.def("frame_position_jacobian_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, int frame_id) {
+          const std::size_t n = static_cast<std::size_t>(model.nv());
+          auto Q = mbcd::py::rows(q, n, "q");
+          check_frame(model, frame_id);
+          auto out = mbcd::py::new_array({q.shape(0), std::size_t(3), n});
+          Eigen::VectorXd qi(n);
+          Eigen::MatrixXd J(3, n);
+          {
+            nb::gil_scoped_release release;
+            for (Eigen::Index k = 0; k < Q.rows(); ++k) {
+              qi = Q.row(k).transpose();
+              mbcd::frame_position_jacobian(model, data, qi, frame_id, J);
+              Eigen::Map<mbcd::py::RowMajor>(out.data() + k * 3 * n, 3, n) = J;
+            }
+          }
+          return nb::cast(out);
+        },
+        "model"_a, "data"_a, "q"_a, "frame_id"_a, "(N, 3, n) frame position Jacobians, m/rad.");
   m.def("gravity_batch",
         [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q) {
           return batch_vector(model, data, q, [&](const Eigen::VectorXd& qi, Eigen::Index, Eigen::VectorXd& r) {

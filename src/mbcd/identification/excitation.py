@@ -52,8 +52,9 @@ class ExcitationLimits:
     (rad/s^2) and the start (and end) pose q_start (rad), each (n,).
 
     Optional: ``floor_height`` (m), a floor below which the origin of ``flange_frame`` (default
-    ``tool0`` when the description has it, else the last link) must stay, as z in the robot's
-    base frame (the frame gravity is expressed in). JSON keys ``floor_height``, ``flange_frame``."""
+    :attr:`mbcd.model.Robot.flange_frame`, the last link on the last joint: UR10e ``tool0``)
+    must stay, as z in the robot's base frame (the frame gravity is expressed in). JSON keys
+    ``floor_height``, ``flange_frame``."""
 
     q_min: np.ndarray
     q_max: np.ndarray
@@ -138,56 +139,32 @@ class ExcitationLimits:
 
 
 class FlangeHeight:
-    """Height z (m) of a frame's origin in the robot's base frame, and dz/dq (1/rad), by
-    Pinocchio forward kinematics on the robot's description file (``robot.source``). Used
-    for the optional floor constraint of the exciting trajectory (issue 4, section 2)."""
+    """Height z (m) of a frame's origin in the robot's base frame, and dz/dq (m/rad), by the
+    C++ core's forward kinematics (:meth:`mbcd.model.Robot.frame_position`) on the robot's own
+    model (locked joints included). Used for the optional floor constraint of the exciting
+    trajectory (issue 4, section 2). ``frame`` defaults to :attr:`Robot.flange_frame` (the last
+    link attached to the last joint: UR10e ``tool0``)."""
 
     def __init__(self, robot, frame: str | None = None):
-        import pinocchio as pin
-
-        from ..errors import ModelError
-
-        src = Path(robot.source) if robot.source else None
-        if src is None or not src.is_file():
-            raise ModelError(f"the floor constraint needs the robot's description file; robot "
-                             f"{robot.name!r} has source {robot.source!r}")
-        mjcf = src.suffix.lower() == ".xml" and "<mujoco" in src.read_text()[:4096]
-        self.model = pin.buildModelFromMJCF(str(src)) if mjcf else pin.buildModelFromUrdf(str(src))
-        names = [self.model.names[i] for i in range(1, self.model.njoints)]
-        if self.model.nv != robot.n_joints or (not mjcf and names != robot.joint_names):
-            raise ModelError(f"{src}: its joints {names} differ from the robot's {robot.joint_names} "
-                             "(locked joints?); the floor constraint needs the same chain")
-        frames = [f.name for f in self.model.frames]
-        if frame is None:
-            frame = "tool0" if "tool0" in frames else robot.link_names[-1]
-        if frame not in frames:
-            raise InputError(f"flange_frame {frame!r} is not a frame of {src}; frames are {frames}")
-        self.frame = frame
-        self.fid = self.model.getFrameId(frame)
-        self.data = self.model.createData()
-        self._pin = pin
+        # Own copy: its workspace is not shared with whoever else evaluates the robot.
+        self._robot = robot.copy()
+        frames = self._robot.frame_names
+        if frame is not None and frame not in frames:
+            raise InputError(f"flange_frame {frame!r} is not a frame of {robot.source or robot.name}; "
+                             f"frames are {frames}")
+        self.frame = self._robot.flange_frame if frame is None else frame
+        self.fid = self._robot.frame_id(self.frame)
 
     def z(self, q) -> np.ndarray:
         """(M,) z of the frame origin (m) at the poses q (M, n) (rad)."""
-        pin, m, d, fid = self._pin, self.model, self.data, self.fid
         q = np.atleast_2d(np.asarray(q, float))
-        out = np.empty(q.shape[0])
-        for k in range(q.shape[0]):
-            pin.forwardKinematics(m, d, q[k])
-            out[k] = pin.updateFramePlacement(m, d, fid).translation[2]
-        return out
+        return self._robot.frame_position(q, self.frame)[:, 2]
 
     def z_and_gradient(self, q):
-        """z (M,) in m and dz/dq (M, n) in m/rad (row 3 of the frame Jacobian in the base frame)."""
-        pin, m, d, fid = self._pin, self.model, self.data, self.fid
+        """z (M,) in m and dz/dq (M, n) in m/rad (row 3 of the frame's position Jacobian)."""
         q = np.atleast_2d(np.asarray(q, float))
-        z = np.empty(q.shape[0])
-        J = np.empty(q.shape)
-        for k in range(q.shape[0]):
-            Jk = pin.computeFrameJacobian(m, d, q[k], fid, pin.LOCAL_WORLD_ALIGNED)
-            z[k] = d.oMf[fid].translation[2]
-            J[k] = Jk[2]
-        return z, J
+        return (self._robot.frame_position(q, self.frame)[:, 2],
+                self._robot.frame_position_jacobian(q, self.frame)[:, 2, :])
 
 
 # ---------------------------------------------------------------------------- trajectory

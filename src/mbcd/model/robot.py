@@ -316,5 +316,45 @@ class Robot:
         f = _core.regressor_batch if b else _core.regressor
         return f(self._model, self._data, q, qd, qdd)
 
+    # ---------------------------------------------------------------- kinematics
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of the description's frames (URDF links and joints, fixed links such as
+        tool0 included; MJCF bodies and sites), indexed by frame id."""
+        return list(self._model.frame_names)
+
+    @property
+    def flange_frame(self) -> str:
+        """The default frame of :meth:`frame_position`: the last link the description attaches
+        to the last joint, in the parser's (depth-first, document) order, e.g. UR10e ``tool0``,
+        Panda ``panda_hand_tcp``; the last moving link when nothing is fixed to it."""
+        return self._model.frame_names[self._model.flange_frame_id]
+
+    def frame_id(self, frame: str | None = None) -> int:
+        """Index of ``frame`` (None: :attr:`flange_frame`). Raises ModelError naming the
+        description and listing its frames when there is no such frame."""
+        if frame is None:
+            return self._model.flange_frame_id
+        try:
+            return self._model.frame_id(str(frame))
+        except ValueError as exc:
+            raise ModelError(f"{self.source or self.name}: {exc}") from exc
+
+    def frame_position(self, q, frame: str | None = None) -> np.ndarray:
+        """Position of a frame's origin in the base frame (the frame gravity is expressed in), m,
+        for q in rad: (3,) for q (n,), (N, 3) for q (N, n). ``frame`` is a name of
+        :attr:`frame_names`, default :attr:`flange_frame`. Forward kinematics in the C++ core."""
+        q, batch = _as_rows(q, self.n, "q")
+        f = _core.frame_position_batch if batch else _core.frame_position
+        return f(self._model, self._data, q, self.frame_id(frame))
+
+    def frame_position_jacobian(self, q, frame: str | None = None) -> np.ndarray:
+        """Position Jacobian dp/dq of a frame's origin in the base frame, m/rad: (3, n) for
+        q (n,), (N, 3, n) for q (N, n); columns of joints beyond the frame are zero. ``frame`` as
+        in :meth:`frame_position`."""
+        q, batch = _as_rows(q, self.n, "q")
+        f = _core.frame_position_jacobian_batch if batch else _core.frame_position_jacobian
+        return f(self._model, self._data, q, self.frame_id(frame))
+
     def __repr__(self) -> str:
         return f"Robot(name={self.name!r}, n_joints={self.n_joints}, source={self.source!r})"
