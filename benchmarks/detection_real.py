@@ -67,7 +67,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, write_json  # noqa: E402
 
-from mbcd.detection import Run, StaticThresholds, TimeVaryingThresholds, causal_acceleration  # noqa: E402
+from mbcd.detection import (Run, StaticThresholds, TimeVaryingThresholds, causal_acceleration,  # noqa: E402
+                            detectable_force)
 from mbcd.identification import identify  # noqa: E402
 from mbcd.io import read_ur31  # noqa: E402
 from mbcd.observers import current_estimate, make_observer  # noqa: E402
@@ -99,6 +100,13 @@ OBSERVERS = {"momentum L=20/s": ("momentum", {"gain": 20.0}),
              "momentum L=10/s": ("momentum", {"gain": 10.0}),
              "NDOB beta=20/s": ("ndob", {"beta": 20.0}),
              "eq. 38 K(i_target - i)": ("eq38", {})}
+
+
+#: contact points for "the smallest force per link the global thresholds detect": the distal
+#: end of each link = the origin of the next link's frame (tool0 for the last link)
+CONTACTS = {"upper arm (elbow)": "forearm_link", "forearm (wrist 1)": "wrist_1_link",
+            "wrist 1 (wrist 2)": "wrist_2_link", "wrist 2 (wrist 3)": "wrist_3_link", "wrist 3 (flange)": "tool0"}
+FORCE_EVERY = 0.5  # s between the held-out poses at which the detectable force is evaluated
 
 
 @dataclass
@@ -238,6 +246,26 @@ def evaluate(model, segs: dict, label: str, kind: str, tuning: dict) -> dict:
     return out
 
 
+def smallest_forces(robot, segs: dict, lower, upper) -> dict:
+    """Per contact point of :data:`CONTACTS`: the force (N) the bounds ``lower``/``upper`` (N*m,
+    (n,)) detect whatever its direction (:func:`mbcd.detection.detectable_force`, worst over 200
+    directions), at poses every FORCE_EVERY s of the held-out runs; median and max over poses."""
+    out = {}
+    for label, frame in CONTACTS.items():
+        worst = []
+        for n in TEST:
+            sg = segs[n]
+            t = sg.log.t[sg.k0:sg.k1]
+            step = max(int(round(FORCE_EVERY / np.median(np.diff(t)))), 1)
+            q = sg.log.q[sg.k0:sg.k1:step]
+            J = robot.frame_position_jacobian(q, frame)  # (N, 3, n), m/rad
+            worst += [detectable_force(Jk.T, lower, upper)["worst"] for Jk in J]
+        worst = np.asarray(worst)
+        out[label] = {"frame": frame, "poses": int(worst.size), "median_N": float(np.median(worst)),
+                      "max_N": float(np.max(worst))}
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", help="write the results to this JSON file")
@@ -255,11 +283,22 @@ def main(argv=None) -> dict:
     model = identified_model()
     segs = load_runs()
     res = {label: evaluate(model, segs, label, kind, tun) for label, (kind, tun) in OBSERVERS.items()}
+    robot = model.robot()
+    forces = {}
+    for label in ("momentum L=20/s", "eq. 38 K(i_target - i)"):
+        sch = res[label]["schemes"]
+        forces[label] = {
+            "friction-aware moving band, margin 0.10": smallest_forces(
+                robot, segs, np.array(sch["friction-aware, margin 0.10"]["lower0"]),
+                np.array(sch["friction-aware, margin 0.10"]["upper0"])),
+            "static, LOO margin": smallest_forces(robot, segs, np.array(sch["static, LOO margin"]["lower"]),
+                                                  np.array(sch["static, LOO margin"]["upper"]))}
     sec = time.perf_counter() - t0
     payload = {"machine": machine(), "seconds": sec, "skip_s": SKIP, "drive_gains": K.tolist(),
                "segments": {n: {"rows": list(s.rows), "stop_row": s.stop_row,
                                 "seconds": float(s.log.t[s.k1 - 1] - s.log.t[s.k0])} for n, s in segs.items()},
-               "fit_runs": list(FIT), "test_runs": list(TEST), "load_runs": list(LOAD), "observers": res}
+               "fit_runs": list(FIT), "test_runs": list(TEST), "load_runs": list(LOAD), "observers": res,
+               "smallest_detected_force": forces}
     print_tables(payload)
     print(f"\n{sec:.1f} s in all")
     write_json(args.json, payload)
@@ -298,6 +337,17 @@ def print_tables(p: dict) -> None:
         d = o["schemes"]["friction-aware, margin 0.10"]
         print(f"| {label} | " + " | ".join(f"{a:+.2f} / {b:+.2f}" for a, b in zip(d["lower0"], d["upper0"])) + " |")
     print("| at rest: + fc (identified) | " + " | ".join(f"{c:.2f}" for c in d["upper_coef"][2]) + " |")
+    if "smallest_detected_force" in p:
+        print("\nSmallest force detected in any direction at a link's distal end, N (median / max over poses of "
+              f"the held-out runs, every {FORCE_EVERY} s):\n")
+        first = next(iter(p["smallest_detected_force"].values()))
+        contacts = list(next(iter(first.values())))
+        print("| estimate | bounds | " + " | ".join(contacts) + " |")
+        print("|---|---|" + "---|" * len(contacts))
+        for label, by in p["smallest_detected_force"].items():
+            for bname, d in by.items():
+                print(f"| {label} | {bname} | " + " | ".join(
+                    f"{d[c]['median_N']:.0f} / {d[c]['max_N']:.0f}" for c in contacts) + " |")
     print("\nFalse alarms with the paper's 10 % static margin (joint, |qd| of that joint, rad/s):")
     for label, o in p["observers"].items():
         for n, evs in o["schemes"]["static, margin 0.10"]["false_alarms"].items():

@@ -141,3 +141,14 @@ def test_cpp_collision_monitor_detects_a_push_and_nothing_on_a_free_run(examples
     p = subprocess.run([str(exe), str(nominal.source), str(thr_file), str(tmp_path / "run304.csv"), "--params",
                         str(bad)], capture_output=True, text=True)
     assert p.returncode == 2 and "bad.txt" in p.stderr and "84" in p.stderr
+    # bad input: a NaN in the log names the line and column instead of reaching the observer
+    rows = (tmp_path / "run304.csv").read_text().splitlines()
+    k = next(i for i, r in enumerate(rows) if r.startswith("t,")) + 3
+    cells = rows[k].split(",")
+    cells[2] = "nan"
+    rows[k] = ",".join(cells)
+    nan_csv = tmp_path / "nan.csv"
+    nan_csv.write_text("\n".join(rows) + "\n")
+    p = subprocess.run([str(exe), str(nominal.source), str(thr_file), str(nan_csv), "--params", str(params)],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and f"nan.csv:{k + 1}" in p.stderr and "'q2'" in p.stderr, p.stderr

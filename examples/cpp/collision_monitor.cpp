@@ -40,6 +40,7 @@
 #include <mbcd/model.hpp>
 #include <mbcd/observers/momentum.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -195,7 +196,14 @@ int main(int argc, char** argv) {
       std::stringstream ss(line);
       std::string c;
       std::size_t j = 0;
-      for (; j < row.size() && std::getline(ss, c, ','); ++j) row[j] = std::strtod(c.c_str(), nullptr);
+      for (; j < row.size() && std::getline(ss, c, ','); ++j) {
+        char* end = nullptr;
+        row[j] = std::strtod(c.c_str(), &end);
+        // a field that is not a number, or NaN/inf, must not reach the observer as a silent 0
+        if (end == c.c_str() || !std::isfinite(row[j]))
+          throw BadInput(csv + ":" + std::to_string(line_no) + ": column '" + header[j] + "' is '" + c +
+                         "'; expected a finite number");
+      }
       if (j != row.size())
         throw BadInput(csv + ":" + std::to_string(line_no) + ": " + std::to_string(j) + " fields; expected " +
                        std::to_string(row.size()));
