@@ -3,8 +3,11 @@
 A reduced configuration runs in the default suite: detections must come after the true
 onsets (from the simulator's contact flag) with a bounded delay, no false alarm before
 the onset nor on the held-out collision-free run, and the report's figures must be real
-PNGs. The report is rendered in headless Chromium (skipped when Chromium is absent). The
-full ``mbcd demo`` CLI runs in one slow test."""
+PNGs. Its identification is held to issue 4's virtual-robot criteria (drive gains within
+2 %, validation RMS within 1.2 times the injected torque noise, SDP consistent) and a second
+run with the same seed must give the same numbers (the excitation search has an evaluation
+budget, not a wall-time one). The report is rendered in headless Chromium (skipped when
+Chromium is absent). The full ``mbcd demo`` CLI runs in one slow test."""
 from __future__ import annotations
 
 import base64
@@ -25,13 +28,21 @@ TOP_KEYS = {"config", "excitation", "drive_gains", "identification", "validation
 PAPER_KINDS = {"momentum", "ndob", "smo", "kalman", "fdyn"}  # the paper's Table 3 rows
 
 
+def _reduced(out):
+    from mbcd.demo import DemoConfig
+
+    # reduced: short optimisation (60 L-BFGS-B iterations per stage), fewer and shorter
+    # collision-free runs than the real demo
+    return DemoConfig(out=out, excitation_iterations=(60, 60, 60), free_runs=4, free_duration=30.0,
+                      heldout_duration=20.0)
+
+
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
-    from mbcd.demo import DemoConfig, run_demo, write_report
+    from mbcd.demo import run_demo, write_report
 
     out = tmp_path_factory.mktemp("demo")
-    # reduced: short optimisation, fewer and shorter collision-free runs than the real demo
-    cfg = DemoConfig(out=out, excitation_budget=3.0, free_runs=4, free_duration=30.0, heldout_duration=20.0)
+    cfg = _reduced(out)
     stages = []
     result = run_demo(cfg, progress=lambda stage, frac: stages.append((stage, frac)))
     path = write_report(result, out)
@@ -85,6 +96,89 @@ def test_demo_detects_after_true_onsets_without_false_alarms(demo):
     # one progress bar per stage, each completed
     done = {st for st, f in stages if f >= 1.0}
     assert {"excitation", "simulation", "observers", "detection"} <= done
+
+
+def test_demo_identification_meets_issue4_on_the_virtual_robot(demo):
+    """Drive gains within 2 %, validation RMS within 1.2 sigma of the injected torque noise
+    (and not below 0.9 sigma: nothing beats the noise it is measured against), the SDP
+    consistent (eq. 8) where the OLS standard vector is not, both solvers optimal."""
+    _, result, _, _ = demo
+    s = result["summary"]
+    assert not s.get("warnings"), s.get("warnings")
+    assert s["excitation"]["limits_ok"] and not s["excitation"]["budget"]["time_cap_hit"]
+    assert s["excitation"]["cond"] < 0.05 * s["excitation"]["initial_cond"]
+    assert all(v == 0 for v in s["config"]["saturated_samples"].values())
+    dg = s["drive_gains"]
+    np.testing.assert_allclose(dg["estimated"], dg["true"], rtol=0.02)
+    assert max(dg["methods"]["ols"]["relative_error"]) < 0.02  # OLS too, with the truth's friction sign
+    v = s["validation"]
+    noise = np.asarray(v["injected_torque_noise"])
+    for m in ("ols", "sdp"):
+        ident = s["identification"][m]
+        assert ident["status"] == "ok" and ident["solver_status"] == "optimal", ident
+        rms = np.asarray(v[m]["rms"])
+        assert (rms <= 1.2 * noise).all() and (rms >= 0.9 * noise).all(), (m, rms / noise)
+        # the floor: the truth's own model on the same data, which the identified one nearly reaches
+        assert (rms <= 1.05 * np.asarray(v["truth_model_rms"])).all(), (m, rms, v["truth_model_rms"])
+        bp = ident["base_parameters"]
+        assert bp["n"] == s["excitation"]["n_base_parameters"] and bp["n_relative_std_below_1pct"] >= 15
+    assert not s["identification"]["sdp"]["warnings"]
+    assert min(s["identification"]["sdp"]["lmi_min_eigenvalue"]) >= -1e-8
+    assert min(s["identification"]["ols"]["lmi_min_eigenvalue"]) < -1e-3  # nominal dependent part
+    # with velocity noise the residual grows on the joints with a large Kd, and the truth's own
+    # model has the same residual: it is the controller's noise torque, not a model error
+    vc = v["velocity_noise_check"]
+    j2 = int(np.argmax(vc["kd"]))
+    assert vc["rms"][j2] > 3 * noise[j2]
+    np.testing.assert_allclose(vc["rms"], vc["truth_model_rms"], rtol=0.02)
+    assert vc["truth_model_rms"][j2] >= 0.9 * np.hypot(noise[j2], vc["controller_torque_noise"][j2])
+
+
+def _numbers(result):
+    """Everything the demo computes except wall times: cond, trajectory, gains, parameters,
+    validation RMS, thresholds, detection times and per-joint delays."""
+    s = result["summary"]
+    obs = {k: {kk: vv for kk, vv in d.items() if kk != "us_per_sample"} for k, d in s["observers"].items()}
+    exc = {k: v for k, v in s["excitation"].items() if k != "seconds"}
+    return {"excitation": exc, "trajectory": result["figures"]["excitation"][1],
+            "drive_gains": s["drive_gains"], "standard": {m: mo.standard for m, mo in result["models"].items()},
+            "validation": s["validation"], "observers": obs, "detection": s["detection"]}
+
+
+def test_demo_is_reproducible(demo, tmp_path):
+    from mbcd.demo import run_demo
+
+    cfg, first, _, _ = demo
+    second = run_demo(_reduced(tmp_path))
+    a, b = _numbers(first), _numbers(second)
+    assert a["excitation"] == b["excitation"]
+    np.testing.assert_array_equal(a["trajectory"], b["trajectory"])
+    for m in a["standard"]:
+        np.testing.assert_allclose(a["standard"][m], b["standard"][m], rtol=1e-9, atol=1e-12, err_msg=m)
+    assert json.dumps(a["drive_gains"]) == json.dumps(b["drive_gains"])
+    np.testing.assert_allclose(json.loads(json.dumps(a["validation"]))["sdp"]["rms"], b["validation"]["sdp"]["rms"],
+                               rtol=1e-9)
+    assert a["observers"] == b["observers"]
+    # detection times, delays, first joints and false alarms: equal, not just close
+    assert json.dumps(a["detection"], sort_keys=True) == json.dumps(b["detection"], sort_keys=True)
+
+
+def test_excitation_time_cap_is_reported_when_hit():
+    """The wall-time cap is only a safety net: when it stops the search, the summary and a
+    warning say so (the result then depends on the machine), and the trajectory still meets
+    every limit at 1 kHz."""
+    from mbcd.demo import DemoConfig, design_excitation
+    from mbcd.identification import compute_base_parameters
+    from mbcd.robots import ur10e
+
+    robot = ur10e()
+    base = compute_base_parameters(robot)
+    # the full stages take several seconds; 1 s of wall time cannot finish them
+    exc, summ, warn = design_excitation(DemoConfig(excitation_time_cap=1.0), robot, base)
+    assert summ["budget"]["time_cap_hit"] is True
+    assert summ["budget"]["stages_completed"] < 3
+    assert len(warn) == 1 and "safety net" in warn[0] and "1 s" in warn[0]
+    assert summ["limits_ok"] and summ["cond"] < summ["initial_cond"]
 
 
 def _pngs(html: str) -> list[bytes]:

@@ -1,9 +1,12 @@
 """The main job (``mbcd demo``): the paper's whole roadmap on the virtual UR10e.
 
-1. design an exciting trajectory (eq. 4, small optimisation budget);
+1. design an exciting trajectory (eq. 4) with a deterministic budget (random starts and
+   L-BFGS-B iterations, not wall time: the same seed gives the same numbers everywhere);
 2. simulate it unloaded and with a payload of known mass; identify the drive gains
-   (eqs. 9-10), then the dynamic parameters by OLS and by physically consistent SDP;
-3. validate on a different trajectory against the injected noise level;
+   (eqs. 9-10; structured TLS, OLS and constrained reported), then the dynamic parameters by
+   OLS and by physically consistent SDP (eq. 8's LMI minimum eigenvalues for both);
+3. validate on a different trajectory against the injected noise level and against the
+   truth's own model, and show what velocity noise does through the controller;
 4. run the paper's five observers on collision-free and collision runs, and time them
    (Table 3: mean µs per step of the C++ loop on this machine, next to the paper's);
 5. fit global static thresholds (section 3.4, 10 % margin, an event needs
@@ -46,15 +49,40 @@ PAYLOAD_COM = (0.1, 0.2, 0.1)
 # velocity reversal of the fast virtual trajectory.
 PROCESSING = {"cutoff": 20.0}
 PAYLOAD_INERTIA = ((0.004, 0.0, 0.0), (0.0, 0.003, 0.0), (0.0, 0.0, 0.004))
+# Drive-gain estimator used for the identification (eq. 10): the structured TLS, which
+# accounts for the current noise on both sides of eq. 10; OLS and the constrained variant are
+# reported beside it.
+DRIVE_GAIN_METHOD = "tls"
+DRIVE_GAIN_METHODS = ("ols", "tls", "constrained")
 
 
 @dataclass
 class DemoConfig:
+    """Settings of the demo. The excitation search has a deterministic budget
+    (``excitation_starts`` random starts, each through the optimiser's stages of at most
+    ``excitation_iterations`` L-BFGS-B iterations each; None: the optimiser's own
+    ``SCALED_STAGES``), so the same seed gives the same trajectory and the same numbers
+    downstream; ``excitation_time_cap`` (s of wall time) is only a safety net, reported in the
+    summary when it cuts the search short (the result then depends on the machine's load).
+
+    Identification runs (unloaded, loaded, validation) record current with
+    ``current_noise`` (A, Gaussian) and encoder quantisation, and velocity with
+    ``identification_velocity_noise`` (rad/s). It is 0 by default because the virtual robot's
+    PD controller feeds measured velocity through Kd (~1600 N*m*s/rad on joint 2): 1e-3 rad/s
+    becomes ~1.6 N*m of real, white motor torque that no model of the filtered motion can
+    predict; the demo measures that effect on the validation trajectory
+    (``summary['validation']['velocity_noise_check']``)."""
+
     out: Path = Path("demo_out")
     harmonics: int = 5
     period: float = 20.0          # s
-    excitation_budget: float = 20.0  # s of optimisation
+    excitation_starts: int = 1    # random starts of the excitation search (deterministic budget)
+    excitation_iterations: tuple | None = None  # L-BFGS-B iterations per stage; None: SCALED_STAGES
+    excitation_time_cap: float = 120.0  # s of wall time, safety net only (reported if hit)
     rate: float = 200.0           # Hz, logging rate of the identification runs
+    current_noise: float = 0.02   # A, current sensor noise sigma of the identification runs
+    identification_velocity_noise: float = 0.0  # rad/s (see the class docstring)
+    check_velocity_noise: float = 1e-3  # rad/s, for the validation run that shows its effect (0: skip)
     detection_rate: float = 1000.0  # Hz, logging rate of the collision runs
     seed: int = 7
     overwrite: bool = True
@@ -67,12 +95,51 @@ class DemoConfig:
     max_delay_ms: float = 200.0   # a detection later than this after the onset counts as a failure
 
 
+def excitation_stages(iterations):
+    """The optimiser's scaled stages with ``iterations`` (one int per stage, or None)."""
+    from .identification.excitation import SCALED_STAGES
+
+    if iterations is None:
+        return SCALED_STAGES
+    if len(iterations) != len(SCALED_STAGES):
+        raise ValueError(f"excitation_iterations has {len(iterations)} values; expected {len(SCALED_STAGES)}")
+    return tuple((p, e, int(k)) for (p, e, _), k in zip(SCALED_STAGES, iterations))
+
+
+def design_excitation(cfg: DemoConfig, robot, base, progress=None):
+    """Stage 1: eq. 4's trajectory for ``robot`` with the deterministic budget of ``cfg``.
+    Returns (ExcitationResult, its summary dict, warnings): every start runs all its stages to
+    their iteration caps or to convergence unless the wall-time safety net stops it, which the
+    summary (``budget.time_cap_hit``) and a warning report (the result then depends on the
+    machine's speed)."""
+    from .identification.excitation import ExcitationLimits, optimize_excitation
+
+    stages = excitation_stages(cfg.excitation_iterations)
+    exc = optimize_excitation(robot, ExcitationLimits(**UR10E_LIMITS), cfg.harmonics, cfg.period, criterion="cond",
+                              time_limit=cfg.excitation_time_cap, seed=cfg.seed, base=base,
+                              max_starts=cfg.excitation_starts, stages=stages,
+                              progress=None if progress is None else (lambda f, best: progress(f)))
+    done, planned = len(exc.stages), cfg.excitation_starts * len(stages)
+    cap_hit = done < planned  # stage_log only records stages that finished on their own
+    summary = {**exc.summary(), "n_base_parameters": int(base.n_base),
+               "budget": {"starts": cfg.excitation_starts, "iterations_per_stage": [int(st[2]) for st in stages],
+                          "evaluations": int(exc.evaluations), "stages_completed": done,
+                          "time_cap_s": cfg.excitation_time_cap, "time_cap_hit": bool(cap_hit)},
+               "initial_cond": float(exc.initial_cond)}
+    warn = []
+    if cap_hit:
+        warn.append(f"excitation: the wall-time safety net ({cfg.excitation_time_cap:g} s) stopped the search after "
+                    f"{done} of {planned} stages: this run's numbers depend on the machine's speed")
+    return exc, summary, warn
+
+
 def run_demo(cfg: DemoConfig, progress=None) -> dict:
     """Run the roadmap; ``progress(stage, fraction)`` is called as work proceeds."""
+    import warnings
+
     from . import sim
-    from .identification import compute_base_parameters, identify, process, validate
+    from .identification import compute_base_parameters, identify, lmi_min_eigenvalues, process, validate
     from .identification.drive_gains import estimate_drive_gains
-    from .identification.excitation import ExcitationLimits, optimize_excitation
     from .robots import ur10e
 
     def tick(stage, frac):
@@ -83,38 +150,50 @@ def run_demo(cfg: DemoConfig, progress=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
     summary: dict = {"config": {"harmonics": cfg.harmonics, "period": cfg.period, "rate": cfg.rate,
-                                "seed": cfg.seed, "payload_kg": PAYLOAD_KG}}
+                                "seed": cfg.seed, "payload_kg": PAYLOAD_KG, "payload_com_m": list(PAYLOAD_COM)}}
     figures: dict = {}
     nominal = ur10e()
     n = nominal.n_joints
+    truth = sim.default_truth(nominal)
+    # The identification model has the truth's friction structure: Coulomb sign smoothed as
+    # tanh(qd / v_s) with the truth's v_s (rad/s). The nominal URDF has the exact sign; with it,
+    # eq. 10 (OLS) on the same runs gives gains 2-13 % low, K1 and K5 worst (fc = 12.5 N*m on
+    # joint 1 flips at every slow sample of the filtered velocity).
+    ident = nominal.copy()
+    ident.friction_sign_velocity = truth.sign_velocity
 
     # 1. excitation ---------------------------------------------------------------
     t0 = time.perf_counter()
-    limits = ExcitationLimits(**UR10E_LIMITS)
-    base = compute_base_parameters(nominal)
-    exc = optimize_excitation(nominal, limits, cfg.harmonics, cfg.period, criterion="cond",
-                              time_limit=cfg.excitation_budget, seed=cfg.seed, base=base,
-                              progress=lambda f, best: tick("excitation", f))
+    base = compute_base_parameters(ident)
+    exc, summary["excitation"], warn = design_excitation(cfg, ident, base,
+                                                         progress=lambda f: tick("excitation", f))
+    summary.setdefault("warnings", []).extend(warn)
     timings["excitation"] = time.perf_counter() - t0
-    summary["excitation"] = {**exc.summary(), "n_base_parameters": int(base.n_base)}
     figures["excitation"] = exc.trajectory.sample(100.0)
     tick("excitation", 1.0)
 
     # 2. simulation + drive gains + identification ---------------------------------
     t0 = time.perf_counter()
-    truth = sim.default_truth(nominal)
     truth_loaded = sim.default_truth(nominal, payload=sim.Payload(mass=PAYLOAD_KG, com=PAYLOAD_COM,
                                                                    inertia=PAYLOAD_INERTIA))
+    sensors = sim.SensorConfig(velocity_noise=cfg.identification_velocity_noise, current_noise=cfg.current_noise)
+    vr, vr_loaded = sim.VirtualRobot(nominal, truth, sensors=sensors), sim.VirtualRobot(nominal, truth_loaded,
+                                                                                        sensors=sensors)
     traj = sim.from_excitation(exc.trajectory)
-    run_unloaded = sim.simulate(nominal, trajectory=traj, duration=cfg.period, rate=cfg.rate,
-                                seed=cfg.seed, truth=truth)
+    run_unloaded = vr.run(traj, cfg.period, rate=cfg.rate, seed=cfg.seed)
     tick("simulation", 0.4)
-    run_loaded = sim.simulate(nominal, trajectory=traj, duration=cfg.period, rate=cfg.rate,
-                              seed=cfg.seed + 1, truth=truth_loaded)
+    run_loaded = vr_loaded.run(traj, cfg.period, rate=cfg.rate, seed=cfg.seed + 1)
     tick("simulation", 0.8)
-    run_validation = sim.simulate(nominal, preset="ptp", duration=20.0, rate=cfg.rate, seed=cfg.seed + 2,
-                                  truth=truth)
+    val_traj = vr.preset("ptp", 20.0, np.random.default_rng([cfg.seed + 2, 1]))
+    run_validation = vr.run(val_traj, 20.0, rate=cfg.rate, seed=cfg.seed + 2)
     timings["simulation"] = time.perf_counter() - t0
+    summary["config"]["identification_sensors"] = {
+        "current_noise_A": cfg.current_noise, "velocity_noise_rad_s": cfg.identification_velocity_noise,
+        "encoder_resolution_rad": sensors.encoder_resolution}
+    summary["config"]["friction_sign_velocity"] = truth.sign_velocity
+    summary["config"]["saturated_samples"] = {k: int(r.log.meta["sim"]["saturated_samples"]) for k, r in
+                                              (("unloaded", run_unloaded), ("loaded", run_loaded),
+                                               ("validation", run_validation))}
     tick("simulation", 1.0)
 
     t0 = time.perf_counter()
@@ -123,40 +202,91 @@ def run_demo(cfg: DemoConfig, progress=None) -> dict:
     for log in (run_unloaded.log, run_loaded.log):
         pr = process(log.t, log.q, log.qd, log.current, **PROCESSING)
         runs.append((pr.q, pr.qd, pr.qdd, pr.tau))
-    dg = estimate_drive_gains(nominal, base, runs[0], runs[1], PAYLOAD_KG, method="ols")
-    summary["drive_gains"] = {"estimated": dg.gains.tolist(), "true": K_true.tolist(),
-                              "relative_error": (np.abs(dg.gains - K_true) / K_true).tolist()}
+    gain_results = {m: estimate_drive_gains(ident, base, runs[0], runs[1], PAYLOAD_KG, method=m)
+                    for m in DRIVE_GAIN_METHODS}
+    dg = gain_results[DRIVE_GAIN_METHOD]
+    summary["drive_gains"] = {"method": DRIVE_GAIN_METHOD, "estimated": dg.gains.tolist(), "true": K_true.tolist(),
+                              "relative_error": (np.abs(dg.gains - K_true) / K_true).tolist(),
+                              "methods": {m: {"gains": r.gains.tolist(),
+                                              "std": None if r.std is None else r.std.tolist(),
+                                              "relative_error": (np.abs(r.gains - K_true) / K_true).tolist()}
+                                          for m, r in gain_results.items()}}
     tick("identification", 0.3)
     models = {}
     from .errors import FitError
 
     summary["identification"] = {}
+    pb_true = base.to_base(truth.robot.parameters.vector)
     for method in ("ols", "sdp"):
         attempts = [("full",), ("semi",)] if method == "sdp" else [(None,)]
         for (consistency,) in attempts:
             try:
                 kw = {} if consistency is None else {"consistency": consistency}
-                model, fit = identify(nominal, [run_unloaded.log], method=method, drive_gains=dg.gains,
-                                      friction_sign_velocity=truth.sign_velocity, processing=PROCESSING, **kw)
-                summary["identification"][method] = {"consistency": consistency, "status": "ok"}
+                with warnings.catch_warnings(record=True) as caught:  # solver warnings go to the summary
+                    warnings.simplefilter("always")
+                    model, fit = identify(ident, [run_unloaded.log], method=method, drive_gains=dg.gains,
+                                          friction_sign_velocity=truth.sign_velocity, processing=PROCESSING,
+                                          base=base, **kw)
+                rel_err = np.abs(fit.pi_b - pb_true) / np.abs(pb_true)
+                good = fit.relative_std < 0.01
+                summary["identification"][method] = {
+                    "consistency": consistency, "status": "ok", "solver_status": fit.status,
+                    "warnings": [str(w.message) for w in caught],
+                    # eq. 8's LMI per link (pseudo-inertia, full consistency) of the standard vector;
+                    # OLS: the dependent parameters are the nominal ones
+                    "lmi_min_eigenvalue": lmi_min_eigenvalues(model.standard, "full").tolist(),
+                    "base_parameters": {
+                        "n": int(fit.pi_b.size), "n_relative_std_below_1pct": int(good.sum()),
+                        "max_relative_error_where_std_below_1pct":
+                            float(rel_err[good].max()) if good.any() else None,
+                        "max_relative_error_where_std_below_0.5pct":
+                            float(rel_err[fit.relative_std < 0.005].max()) if (fit.relative_std < 0.005).any()
+                            else None}}
                 break
-            except FitError as exc:  # reported in the summary, never hidden
-                summary["identification"][method] = {"consistency": consistency, "status": str(exc)}
+            except FitError as exc_:  # reported in the summary, never hidden
+                summary["identification"][method] = {"consistency": consistency, "status": str(exc_)}
         else:
             continue
-        models[method] = model
+        models[method] = (model, fit)
         model.to_json(out / f"model_{method}.json", overwrite=cfg.overwrite)
         tick("identification", 0.3 + 0.35 * (1 + (method == "sdp")))
+    if len(models) == 2:
+        # OLS and SDP predict the same torques when the OLS base parameters already admit a
+        # consistent standard vector: then eq. 8 only picks the unidentifiable (dependent) part
+        (_, f_o), (_, f_s) = models["ols"], models["sdp"]
+        summary["identification"]["ols_vs_sdp_max_difference_in_ols_std"] = float(
+            np.max(np.abs(f_s.pi_b - f_o.pi_b) / np.maximum(f_o.std, 1e-300)))
+    models = {m: mf[0] for m, mf in models.items()}
     timings["identification"] = time.perf_counter() - t0
 
     # 3. validation ----------------------------------------------------------------
     t0 = time.perf_counter()
     noise_torque = np.asarray(summary_noise(run_validation.log, K_true))
-    summary["validation"] = {"injected_torque_noise": noise_torque.tolist()}
+    summary["validation"] = {"injected_torque_noise": noise_torque.tolist(), "trajectory": "ptp", "seed": cfg.seed + 2}
     for method, model in models.items():
         res = validate(model, run_validation.log, **PROCESSING)
-        summary["validation"][method] = res.summary()
+        summary["validation"][method] = {**res.summary(), "rms_over_noise": (res.rms / noise_torque).tolist()}
         figures[f"validation_{method}"] = res
+    # the floor: the truth's own model on the same processed data (what a perfect
+    # identification would reach; above the noise only by what the filter smooths away)
+    summary["validation"]["truth_model_rms"] = truth_rms(run_validation.log, truth).tolist()
+    if cfg.check_velocity_noise > 0 and models:
+        # The same validation trajectory with velocity noise: the controller's Kd * noise is real
+        # motor torque, white up to the 500 Hz control rate, that no model of the filtered motion
+        # predicts (nor does the truth's own model): it adds about Kd * sigma_v per joint, more on
+        # joints 1 and 3, which are coupled to the shaking of joint 2.
+        vr_v = sim.VirtualRobot(nominal, truth, sensors=sim.SensorConfig(
+            velocity_noise=cfg.check_velocity_noise, current_noise=cfg.current_noise))
+        run_v = vr_v.run(val_traj, 20.0, rate=cfg.rate, seed=cfg.seed + 2)
+        kd = vr_v.gains(val_traj(0.0)[0][0])[1]  # Kd, N*m*s/rad, as the sim tunes it at the start pose
+        m = "sdp" if "sdp" in models else "ols"
+        res_v = validate(models[m], run_v.log, **PROCESSING)
+        floor = truth_rms(run_v.log, truth)
+        summary["validation"]["velocity_noise_check"] = {
+            "velocity_noise_rad_s": cfg.check_velocity_noise, "model": m, "kd": kd.tolist(),
+            "controller_torque_noise": (kd * cfg.check_velocity_noise).tolist(),
+            "rms": res_v.rms.tolist(), "truth_model_rms": floor.tolist(),
+            "rms_over_truth_model": (res_v.rms / floor).tolist()}
     timings["validation"] = time.perf_counter() - t0
     tick("validation", 1.0)
 
@@ -187,6 +317,9 @@ MULTI_NAME = "ndob b=5|30"
 PUSH_NAME = "soft push (forearm, 80 N)"
 # a joint's crossing counts for Tables 4/5 if it happens before the first contact interval ends + this, s
 JOINT_WINDOW = 0.3
+# s: an event this soon after a contact ends is that contact (evaluate_run's grace), or 5 time
+# constants of the observer when longer
+GRACE_S = 0.3
 HARD_NAME = "hard collision (box, forearm)"
 
 
@@ -227,7 +360,7 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
         raise InputError("no hard collision could be placed on the forearm's path: " + "; ".join(tried))
     tick("observers", 0.5)
 
-    obs_summary, thresholds, estimates = {}, {}, {}
+    obs_summary, thresholds, estimates, grace = {}, {}, {}, {}
     for i, (name, (kind, tuning)) in enumerate(OBSERVERS.items()):
         obs = make_observer(kind, model_robot, **tuning)
         t0 = time.perf_counter()
@@ -240,7 +373,11 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
                                    settling_time=settle, min_duration=cfg.min_duration)
         thresholds[name] = thr
         estimates[name] = {"heldout": obs.run(heldout), **{r: obs.run(log) for r, log in runs.items()}}
-        obs_summary[name] = {"kind": kind, "tuning": tuning, "us_per_sample": per,
+        # after a contact ends, an observer's estimate decays with its own time constant: events
+        # within 5 time constants (at least GRACE_S) of the end belong to that contact
+        tc = _time_constant(obs, kind, tuning)
+        grace[name] = max(GRACE_S, 0.0 if tc is None else 5 * tc)
+        obs_summary[name] = {"kind": kind, "tuning": tuning, "us_per_sample": per, "grace_s": grace[name],
                              "paper_ms": PAPER_TABLE3_MS.get(kind),
                              "max_abs_collision_free": np.max([np.abs(e).max(0) for e in free_est], 0).tolist(),
                              "lower": thr.lower.tolist(), "upper": thr.upper.tolist()}
@@ -253,6 +390,7 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
         return thresholds[name].detect(estimates[name][est], log.t, rearm=True)
 
     names = list(OBSERVERS) + [MULTI_NAME]
+    grace[MULTI_NAME] = max(grace[m] for m in MULTI)
     heldout_fa = {}
     for name in names:
         ev = evaluate_run(detect(name, "heldout", heldout), heldout.t, heldout.collision)
@@ -264,7 +402,7 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
         rows = {}
         for name in names:
             res = detect(name, rname, log)
-            ev = evaluate_run(res, log.t, log.collision)
+            ev = evaluate_run(res, log.t, log.collision, grace=grace[name])
             c = ev["collisions"][0]  # the first contact (a hard collision bounces: several intervals)
             events[(rname, name)] = [(e.time, j) for e in res.events for j in e.joints]
             rows[name] = {
@@ -278,7 +416,7 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
                 {j: (None if v is None or onset + v > c["end"] + JOINT_WINDOW else 1e3 * v)
                  for j, v in c["joint_delays"].items()},
                 "false_alarms_before_onset": int(sum(e.time < onset for e in res.events)),
-                # events outside every contact window (+ 0.3 s grace) after the onset: e.g. the
+                # events outside every contact window (+ the observer's grace) after the onset: e.g. the
                 # transient when the arm, held by the box for seconds, is released
                 "events_after_contact": [float(x) for x in ev["false_alarm_times"] if x >= onset],
                 "false_alarms": int(ev["false_alarms"]),
@@ -313,6 +451,32 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
     tick("detection", 1.0)
 
 
+def _time_constant(obs, kind, tuning):
+    """Slowest time constant of an observer's estimate, s: its own attribute (momentum: 1/L),
+    else from the tuning (NDOB: 1/beta, beta its minimum convergence rate of eq. 21; fdyn:
+    1/cutoff; Kalman: its time constant); None when unknown."""
+    tc = getattr(obs, "time_constant", None)
+    if tc is not None:
+        return float(np.max(tc))
+    if kind == "ndob" and "beta" in tuning:
+        return 1.0 / float(tuning["beta"])
+    if kind == "fdyn" and "cutoff" in tuning:
+        return 1.0 / float(tuning["cutoff"])
+    if kind == "kalman" and "time_constant" in tuning:
+        return float(tuning["time_constant"])
+    return None
+
+
+def truth_rms(log, truth) -> np.ndarray:
+    """(n,) RMS, N*m, of K_true * current (raw) minus the truth model's inverse dynamics (eq. 1)
+    on the processed motion: the validation floor of a perfect identification."""
+    from .identification import process
+    from .identification.validation import torque_errors
+
+    pr = process(log.t, log.q, log.qd, log.current * np.asarray(truth.drive_gains, float), **PROCESSING)
+    return torque_errors(pr.tau_raw, truth.robot.inverse_dynamics(pr.q, pr.qd, pr.qdd))[0]
+
+
 def summary_noise(log, drive_gains) -> np.ndarray:
     """Injected torque noise std per joint (N*m) = K * current noise std recorded by the sim."""
     sensors = log.meta.get("sim", {}).get("sensors", {})
@@ -332,28 +496,88 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
     rep = Report("mbcd demo: model-based collision detection on the virtual UR10e")
     rep.paragraph("The paper's roadmap (Mamedov and Mikhel 2020) on a MuJoCo UR10e whose true dynamics "
                   "(the paper's identified model, made physically consistent) differ from the nominal URDF.")
+    for w in s.get("warnings", []):
+        rep.paragraph("WARNING: " + w)
     rep.heading("1. Exciting trajectory (eq. 4)")
     e = s["excitation"]
+    bud = e["budget"]
     rep.paragraph(f"N = {s['config']['harmonics']} harmonics, T = {s['config']['period']} s: "
-                  f"cond(W_b) = {e['cond']:.1f}, limits met at 1 kHz: {e['limits_ok']}, "
-                  f"{e['n_base_parameters']} base parameters, {e['seconds']:.1f} s of optimisation.")
+                  f"cond(W_b) = {e['cond']:.1f} (first start: {e['initial_cond']:.0f}), limits met at 1 kHz: "
+                  f"{e['limits_ok']}, {e['n_base_parameters']} base parameters. Budget (deterministic): "
+                  f"{bud['starts']} start(s), L-BFGS-B stages of at most {bud['iterations_per_stage']} iterations, "
+                  f"{bud['evaluations']} evaluations, {e['seconds']:.1f} s here; wall-time safety net "
+                  f"{bud['time_cap_s']:g} s {'HIT: not reproducible' if bud['time_cap_hit'] else 'not reached'}.")
     t, q, qd, qdd = figs["excitation"]
     rep.figure(trajectory_figure(t, q, qd, qdd), "Optimised exciting trajectory.")
     rep.heading("2. Drive gains (eqs. 9-10)")
     dg = s["drive_gains"]
-    rep.table(["joint", "estimated K, N·m/A", "true K", "relative error"],
-              [[j + 1, dg["estimated"][j], dg["true"][j], dg["relative_error"][j]] for j in range(len(dg["true"]))])
-    rep.heading("3. Validation on a different trajectory")
+    sens = s["config"].get("identification_sensors", {})
+    rep.paragraph(f"Unloaded and loaded ({s['config']['payload_kg']} kg at {s['config'].get('payload_com_m')} m "
+                  f"in the last joint frame, other payload parameters unknown) runs of the exciting trajectory, "
+                  f"{s['config']['rate']:.0f} Hz, current noise {sens.get('current_noise_A')} A, velocity noise "
+                  f"{sens.get('velocity_noise_rad_s')} rad/s; Coulomb sign tanh(qd / {s['config'].get('friction_sign_velocity')}"
+                  f" rad/s) as in the truth. The identification uses the {dg['method'].upper()} gains.")
+    meths = list(dg.get("methods", {}))
+    rep.table(["joint", "true K, N·m/A"] + [f"{m.upper()} K" for m in meths] + [f"{m.upper()} rel. error" for m in meths],
+              [[j + 1, dg["true"][j]] + [dg["methods"][m]["gains"][j] for m in meths]
+               + [dg["methods"][m]["relative_error"][j] for m in meths] for j in range(len(dg["true"]))])
+    rep.heading("3. Identification and validation on a different trajectory")
+    ident = s.get("identification", {})
+    fitted = [m for m in ("ols", "sdp") if ident.get(m, {}).get("status") == "ok"]
+    for m in ("ols", "sdp"):
+        d = ident.get(m)
+        if d is None:
+            continue
+        if d["status"] != "ok":
+            rep.paragraph(f"{m.upper()}: consistency {d['consistency']}, FAILED: {d['status']}")
+            continue
+        bp = d["base_parameters"]
+        rep.paragraph(f"{m.upper()}{'' if d['consistency'] is None else ' (' + d['consistency'] + ' consistency)'}: "
+                      f"solver {d['solver_status']}"
+                      + (f", warnings: {'; '.join(d['warnings'])}" if d["warnings"] else ", no solver warning")
+                      + f"; {bp['n_relative_std_below_1pct']} of {bp['n']} base parameters have a relative std "
+                      f"< 1 %, their largest error against the truth's base parameters is "
+                      f"{100 * (bp['max_relative_error_where_std_below_1pct'] or 0):.1f} % "
+                      f"({100 * (bp.get('max_relative_error_where_std_below_0.5pct') or 0):.1f} % on those "
+                      "with a relative std < 0.5 %).")
+    if fitted:
+        rep.table(["link"] + [f"{m.upper()} min eigenvalue of eq. 8's LMI" for m in fitted],
+                  [[j + 1] + [ident[m]["lmi_min_eigenvalue"][j] for m in fitted]
+                   for j in range(len(ident[fitted[0]]["lmi_min_eigenvalue"]))],
+                  caption="Physical consistency of the standard parameters (>= -1e-8: consistent)")
+    if "ols_vs_sdp_max_difference_in_ols_std" in ident:
+        d_std = ident["ols_vs_sdp_max_difference_in_ols_std"]
+        rep.paragraph(f"The SDP moves the base parameters by at most {d_std:.2g} OLS standard deviations "
+                      + ("(within their uncertainty), so the torque predictions (below) are nearly the same: on these "
+                         "data the consistency constraints act mainly on the part the data cannot identify. "
+                         if d_std < 3 else "(more than their uncertainty: the constraints are active on the "
+                         "identifiable part too). ")
+                      + "The OLS standard vector takes that part from the nominal URDF, which violates eq. 8 on the "
+                      "links with a negative eigenvalue above; the SDP's is consistent by construction.")
     v = s["validation"]
     n = len(v["injected_torque_noise"])
     ms = [m for m in ("ols", "sdp") if m in v]
-    rep.table(["joint", "injected noise σ, N·m"] + [f"RMS {m.upper()}, N·m" for m in ms],
-              [[j + 1, v["injected_torque_noise"][j]] + [v[m]["rms"][j] for m in ms] for j in range(n)])
-    for m, d in s.get("identification", {}).items():
-        rep.paragraph(f"{m.upper()}: consistency {d['consistency']}, {d['status']}")
-    res = figs.get("validation_sdp", figs["validation_ols"])
-    rep.figure(torque_comparison_figure(res.t, res.measured, res.predicted, labels=("measured K·i", "SDP model")),
-               "Measured against predicted torque (SDP model), validation trajectory.")
+    rep.table(["joint", "injected noise σ, N·m", "truth's own model, N·m"] + [f"RMS {m.upper()}, N·m" for m in ms]
+              + [f"{m.upper()} / σ" for m in ms],
+              [[j + 1, v["injected_torque_noise"][j], v["truth_model_rms"][j]] + [v[m]["rms"][j] for m in ms]
+               + [v[m]["rms_over_noise"][j] for m in ms] for j in range(n)],
+              caption=f"Validation RMS on a point-to-point trajectory (seed {v.get('seed')}), raw current")
+    vc = v.get("velocity_noise_check")
+    if vc:
+        rep.paragraph(f"Velocity noise: the identification runs above have none. With {vc['velocity_noise_rad_s']} rad/s "
+                      "on the same validation trajectory the controller's Kd (N·m·s/rad: "
+                      + " ".join(f"{x:.0f}" for x in vc["kd"]) + ") turns it into real motor torque that no model "
+                      "of the filtered motion predicts: the RMS of the " + vc["model"].upper() + " model becomes "
+                      + " ".join(f"{x:.2f}" for x in vc["rms"]) + " N·m, and the truth's own model gives "
+                      + " ".join(f"{x:.2f}" for x in vc["truth_model_rms"]) + " N·m (ratio at most "
+                      f"{max(vc['rms_over_truth_model']):.3f}): the excess is the controller's noise torque, not a "
+                      "model error.")
+    mfig = "sdp" if "validation_sdp" in figs else "ols"
+    res = figs.get(f"validation_{mfig}")
+    if res is not None:
+        rep.figure(torque_comparison_figure(res.t, res.measured, res.predicted,
+                                            labels=("measured K·i", f"{mfig.upper()} model")),
+                   f"Measured against predicted torque ({mfig.upper()} model), validation trajectory.")
     if "observers" in s:
         rep.heading("4. Disturbance observers (Table 3 on this machine)")
         rep.paragraph("Mean time per estimate: wall time of the C++ loop of step() over all collision-free samples "
@@ -372,7 +596,9 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
         rep.paragraph(f"Global static thresholds (section 3.4) per observer from {f['runs']} collision-free "
                       f"point-to-point runs ({f['duration_s']:.0f} s at {f['rate_hz']:.0f} Hz, seeds {f['seeds']}), "
                       f"band widened by {100 * f['margin']:.0f} %, an event needs {f['min_duration_samples']} "
-                      f"consecutive samples beyond a bound. Held-out collision-free run: "
+                      f"consecutive samples beyond a bound. An event up to 0.3 s (or 5 time constants of the observer, "
+                      f"when longer: its estimate decays after the contact) after a contact ends belongs to it. "
+                      f"Held-out collision-free run: "
                       f"{dd['heldout']['duration_s']:.0f} s, seed {dd['heldout']['seed']}. "
                       f"All detected within {dd['max_delay_ms']:.0f} ms with no false alarm: {dd['all_ok']}.")
         n_j = len(next(iter(s["observers"].values()))["upper"])

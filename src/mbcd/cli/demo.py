@@ -10,7 +10,10 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def demo(
         out: Path = typer.Option(Path("demo_out"), "--out", help="Output directory (report.html, summary.json)"),
-        budget: float = typer.Option(20.0, "--excitation-budget", help="Seconds for the trajectory optimisation"),
+        starts: int = typer.Option(1, "--excitation-starts", min=1,
+                                   help="Random starts of the trajectory optimisation (a deterministic budget)"),
+        time_cap: float = typer.Option(120.0, "--excitation-time-cap",
+                                       help="Wall-time safety net of the optimisation, s (reported if hit)"),
         seed: int = typer.Option(7, "--seed"),
         json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout"),
     ):
@@ -23,7 +26,7 @@ def register(app: typer.Typer) -> None:
         from .common import print_json
 
         console = Console(stderr=json_out)
-        cfg = DemoConfig(out=out, excitation_budget=budget, seed=seed)
+        cfg = DemoConfig(out=out, excitation_starts=starts, excitation_time_cap=time_cap, seed=seed)
         with Progress(TextColumn("{task.description:<16}"), BarColumn(), TimeElapsedColumn(),
                       console=console) as prog:
             tasks = {s: prog.add_task(s, total=1.0) for s in STAGES}
@@ -41,17 +44,34 @@ def register(app: typer.Typer) -> None:
         t = Table(title="mbcd demo summary (virtual UR10e)")
         t.add_column("item")
         t.add_column("value")
-        t.add_row("cond(W_b) of the exciting trajectory", f"{s['excitation']['cond']:.1f}")
-        t.add_row("drive gains, max relative error", f"{max(s['drive_gains']['relative_error']):.3f}")
-        noise = s["validation"]["injected_torque_noise"]
+        e = s["excitation"]
+        cap = " (time cap HIT: not reproducible)" if e["budget"]["time_cap_hit"] else ""
+        t.add_row("cond(W_b) of the exciting trajectory",
+                  f"{e['cond']:.1f} ({e['budget']['evaluations']} evaluations){cap}")
+        dg = s["drive_gains"]
+        t.add_row(f"drive gains ({dg['method'].upper()}), max relative error",
+                  f"{max(dg['relative_error']):.4f}   (" + ", ".join(
+                      f"{m.upper()} {max(d['relative_error']):.4f}" for m, d in dg["methods"].items()) + ")")
+        v = s["validation"]
+        t.add_row("injected torque noise σ, N·m", " ".join(f"{x:.2f}" for x in v["injected_torque_noise"]))
         for m in ("ols", "sdp"):
-            if m not in s["validation"]:
+            if m not in v:
                 t.add_row(f"{m.upper()}", s["identification"][m]["status"])
                 continue
-            t.add_row(f"validation RMS {m.upper()}, N·m", " ".join(f"{x:.2f}" for x in s["validation"][m]["rms"]))
-        t.add_row("injected torque noise σ, N·m", " ".join(f"{x:.2f}" for x in noise))
+            lmi = min(s["identification"][m]["lmi_min_eigenvalue"])
+            t.add_row(f"validation RMS {m.upper()}, N·m", " ".join(f"{x:.2f}" for x in v[m]["rms"])
+                      + f"   (max {max(v[m]['rms_over_noise']):.2f} σ; LMI min eig {lmi:.2g})")
+        t.add_row("  floor: truth's own model, N·m", " ".join(f"{x:.2f}" for x in v["truth_model_rms"]))
+        vc = v.get("velocity_noise_check")
+        if vc:
+            vn = f"{vc['velocity_noise_rad_s']:g} rad/s"
+            t.add_row(f"RMS {vc['model'].upper()} with velocity noise {vn}", " ".join(f"{x:.2f}" for x in vc["rms"])
+                      + "   (the controller's Kd·noise)")
+            t.add_row(f"  truth's own model with {vn}", " ".join(f"{x:.2f}" for x in vc["truth_model_rms"]))
         t.add_row("total time, s", f"{sum(s['timings_s'].values()):.1f}")
         console.print(t)
+        for w in s.get("warnings", []):
+            console.print(f"[bold red]warning:[/] {w}")
         _print_detection(console, s)
         console.print(f"report: {path}")
 
@@ -85,7 +105,8 @@ def _print_detection(console, s: dict) -> None:
                       " ".join(f"{x:.2f}" for x in r.get("events_after_contact", [])))
         console.print(t)
     console.print("FA<onset: false alarms before the true onset; FA free: false alarms on the held-out "
-                  "collision-free run; after: events later than 0.3 s after a contact ended (release transients)")
+                  "collision-free run; after: events later than the observer's grace after a contact ended "
+                  "(0.3 s, or 5 observer time constants when longer: release transients)")
     console.print(f"thresholds: {f['runs']} collision-free runs, {f['duration_s']:.0f} s, margin {f['margin']:.0%}, "
                   f"min duration {f['min_duration_samples']} samples; held-out run {dd['heldout']['duration_s']:.0f} s; "
                   f"all detected within {dd['max_delay_ms']:.0f} ms without false alarms: {dd['all_ok']}")
