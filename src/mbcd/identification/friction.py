@@ -216,6 +216,7 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
     identification (:func:`mbcd.identification.process`, keywords ``processing``). Joints not
     in ``logs`` are left unfitted (rms NaN)."""
     from .processing import process
+    from .validation import measured_torque
 
     r = model.robot(robot)
     r.clear_friction_stribeck()
@@ -225,14 +226,7 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
     rms = np.full(n, np.nan)
     for j, log in logs.items():
         src = log.meta.get("source")
-        if model.drive_gains is not None and log.current is not None:
-            tau = log.current * model.drive_gains
-        elif log.tau is not None:
-            tau = log.tau
-        else:
-            raise InputError("the log has neither current (i1..in) nor torque (tau1..taun)", file=src,
-                             column="i1")
-        pr = process(log.t, log.q, log.qd, tau, file=src, **processing)
+        pr = process(log.t, log.q, log.qd, measured_torque(model, log), file=src, **processing)
         res = rigid_residual(r, pr.q, pr.qd, pr.qdd, pr.tau)
         try:
             P[j], rms[j] = fit_stribeck_joint(pr.qd[:, j], res[:, j])

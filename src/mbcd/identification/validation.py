@@ -10,6 +10,18 @@ from ..errors import InputError
 from .processing import process
 
 
+def measured_torque(model, log) -> np.ndarray:
+    """(N, n) N*m measured joint torque of ``log`` for ``model``: ``K * current`` with the
+    model's drive gains K (N*m/A, eqs. 9-10) when both exist, else the log's own ``tau``.
+    Raises :class:`InputError` naming the log when it has neither."""
+    if model.drive_gains is not None and log.current is not None:
+        return log.current * model.drive_gains
+    if log.tau is not None:
+        return log.tau
+    raise InputError("the log has neither current (i1..in) nor torque (tau1..taun)",
+                     file=log.meta.get("source"), column="i1")
+
+
 @dataclass
 class ValidationResult:
     """``rms`` (n,) N*m, ``relative_error`` (n,) = RMS(error) / RMS(measured), ``samples``;
@@ -45,13 +57,7 @@ def validate(model, log, *, current: str = "raw", robot=None, **processing) -> V
     if current not in ("raw", "filtered"):
         raise ValueError(f"current is {current!r}; expected 'raw' or 'filtered'")
     src = log.meta.get("source")
-    if model.drive_gains is not None and log.current is not None:
-        tau = log.current * model.drive_gains
-    elif log.tau is not None:
-        tau = log.tau
-    else:
-        raise InputError("the log has neither current (i1..in) nor torque (tau1..taun)", file=src, column="i1")
-    pr = process(log.t, log.q, log.qd, tau, file=src, **processing)
+    pr = process(log.t, log.q, log.qd, measured_torque(model, log), file=src, **processing)
     meas = pr.tau_raw if current == "raw" else pr.tau
     r = model.robot(robot)
     pred = r.inverse_dynamics(pr.q, pr.qd, pr.qdd)
