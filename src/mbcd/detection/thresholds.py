@@ -43,6 +43,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .._checks import first_non_finite
 from ..errors import FitError, InputError
 
 KIND = "mbcd.thresholds"
@@ -116,10 +117,10 @@ class Run:
 
 
 def _check_finite(a: np.ndarray, name: str, source, first_row: int) -> None:
-    bad = np.argwhere(~np.isfinite(a))
-    if bad.size:
-        r, c = bad[0]
-        raise InputError(f"{name} is {a[r, c]!r}; expected a finite disturbance estimate (N*m)",
+    bad = first_non_finite([(name, a)])
+    if bad is not None:
+        r, _, c, value = bad
+        raise InputError(f"{name} is {value!r}; expected a finite disturbance estimate (N*m)",
                          file=source, row=int(first_row + r), column=f"{name}{c + 1}")
 
 

@@ -30,6 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from mbcd._checks import first_non_finite, first_non_increasing
 from mbcd.errors import InputError
 
 #: (Log attribute, column prefix) of every per-joint group, in file order.
@@ -392,32 +393,19 @@ class Log:
             return f" ({', '.join(notes)})" if notes else ""
 
         # finite: earliest row first, then column order
-        best = None  # (sample index, order, name, value)
-        order = 0
-        arrays = [("t", self.t[:, None], "t")] + [
-            (attr, getattr(self, attr), PREFIX[attr]) for attr, _ in JOINT_GROUPS
-            if getattr(self, attr) is not None]
-        for attr, arr, prefix in arrays:
-            bad_rows = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-            if bad_rows.size:
-                i = int(bad_rows[0])
-                j = int(np.flatnonzero(~np.isfinite(arr[i]))[0])
-                name = "t" if attr == "t" else f"{prefix}{j + 1}"
-                cand = (i, order, name, arr[i, j])
-                if best is None or cand[:2] < best[:2]:
-                    best = cand
-            order += 1
-        if best is not None:
-            i, _, name, value = best
+        arrays = [("t", self.t)] + [(attr, getattr(self, attr)) for attr, _ in JOINT_GROUPS
+                                    if getattr(self, attr) is not None]
+        bad = first_non_finite(arrays)
+        if bad is not None:
+            i, attr, j, value = bad
+            name = "t" if attr == "t" else f"{PREFIX[attr]}{j + 1}"
             unit = UNITS.get(self._attr_of(name))
             raise InputError(
-                f"value {float(value)!r} is not finite{where(name, r0 + i)}; expected a finite number"
+                f"value {value!r} is not finite{where(name, r0 + i)}; expected a finite number"
                 + (f" in {unit}" if unit else ""), file=file, row=r0 + i, column=name)
-        d = np.diff(self.t)
-        bad = np.flatnonzero(~(d > 0))
-        if bad.size:
-            i = int(bad[0]) + 1
-            kind = "repeats" if d[i - 1] == 0 else "goes back"
+        i = first_non_increasing(self.t)
+        if i is not None:
+            kind = "repeats" if self.t[i] == self.t[i - 1] else "goes back"
             raise InputError(
                 f"time {kind}: t = {float(self.t[i])!r} s after t = {float(self.t[i - 1])!r} s at row "
                 f"{r0 + i - 1}{where('t', r0 + i)}; expected strictly increasing time",

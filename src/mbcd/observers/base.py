@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
+from .._checks import first_non_finite, first_non_increasing
 from ..errors import InputError
 
 #: Status codes of the last step (``observer.status``): see cpp/include/mbcd/observers/observer.hpp.
@@ -86,20 +87,16 @@ def check_inputs(q, qd, tau, t, n: int, *, file=None, first_row: int = 1):
     for name in ("qd", "tau"):
         if arrays[name].shape[0] != N:
             raise InputError(f"{name} has {arrays[name].shape[0]} rows; q has {N}", file=file, column=name)
-    for name, a in (("t", t[:, None]), ("q", arrays["q"]), ("qd", arrays["qd"]), ("tau", arrays["tau"])):
-        bad = ~np.isfinite(a)
-        if bad.any():
-            k, j = np.argwhere(bad)[0]
-            col = "t" if name == "t" else f"{name}{j + 1}"
-            raise InputError(f"value {a[k, j]} is not finite; expected a number", file=file,
-                             row=int(first_row + k), column=col)
-    if N > 1:
-        d = np.diff(t)
-        bad = np.flatnonzero(d <= 0)
-        if bad.size:
-            k = int(bad[0]) + 1
-            raise InputError(f"time {t[k]!r} s is not after the previous sample's {t[k - 1]!r} s; expected strictly "
-                             "increasing time (dt > 0)", file=file, row=int(first_row + k), column="t")
+    bad = first_non_finite([("t", t), ("q", arrays["q"]), ("qd", arrays["qd"]), ("tau", arrays["tau"])])
+    if bad is not None:
+        k, name, j, value = bad
+        col = "t" if name == "t" else f"{name}{j + 1}"
+        raise InputError(f"value {value} is not finite; expected a number", file=file,
+                         row=int(first_row + k), column=col)
+    k = first_non_increasing(t)
+    if k is not None:
+        raise InputError(f"time {t[k]!r} s is not after the previous sample's {t[k - 1]!r} s; expected strictly "
+                         "increasing time (dt > 0)", file=file, row=int(first_row + k), column="t")
     return arrays["q"], arrays["qd"], arrays["tau"], t
 
 
