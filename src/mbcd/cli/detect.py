@@ -223,22 +223,16 @@ def detect_cmd(
 
 def _save_plot(plot: Path, overwrite: bool, log, tau_d, thr, res, qd, qdd, source) -> None:
     """Figure like the paper's Figures 7-8 (estimates, bounds, events), written atomically."""
-    import matplotlib.pyplot as plt
-
     from mbcd.detection import TimeVaryingThresholds
-    from mbcd.io.atomic import atomic_path
     from mbcd.report.detection_plot import plot_detection
+    from mbcd.report.figures import save_figure
 
     lab = thr.observer["kind"] if thr.observer else "tau_d"
     bounds = thr.bounds(qd, qdd) if isinstance(thr, TimeVaryingThresholds) else thr.bounds()
     fig = plot_detection(log.t, {lab: thr.prefilter(tau_d, log.t)}, {lab: bounds},
                          {lab: [(e.time, j) for e in res.events for j in e.joints]},
                          collision=log.collision, title=f"{Path(source).name}: {lab}")
-    try:
-        with atomic_path(plot, overwrite) as tmp:  # the temporary name has no extension: say the format
-            fig.savefig(tmp, format=(plot.suffix.lstrip(".") or "png").lower(), dpi=120)
-    finally:
-        plt.close(fig)
+    save_figure(fig, plot, overwrite=overwrite)
 
 
 def register(app: typer.Typer) -> None:

@@ -157,18 +157,25 @@ def register(app: typer.Typer) -> None:
         rows: Optional[str] = typer.Option(None, "--rows", help="A:B (1-based, inclusive)"),
         current: str = typer.Option("raw", "--current", help="raw | filtered measured current"),
         plot: Optional[Path] = typer.Option(None, "--plot", help="Save measured vs predicted torque (PNG/PDF)"),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --plot file"),
         json_out: bool = typer.Option(False, "--json"),
     ):
         """Per-joint torque RMS and relative error of a model on a run."""
         from ..identification import IdentifiedModel
         from ..identification import validate as run_validate
-        from ..identification.validation import plot_validation
+        from ..io.atomic import check_writable
+        from ..report.figures import save_figure, torque_comparison_figure
 
+        if plot is not None:
+            check_writable(plot, overwrite)  # fail before the work, not after it
         m = IdentifiedModel.from_json(model)
         log = _read(data, format, rows)
         res = run_validate(m, log, current=current)
         if plot is not None:
-            plot_validation(res, plot)
+            rms = " ".join(f"{x:.2f}" for x in res.rms)
+            fig = torque_comparison_figure(res.t - res.t[0], res.measured, res.predicted,
+                                           title=f"{Path(data).name}: measured vs predicted torque (RMS {rms} N·m)")
+            save_figure(fig, plot, overwrite=overwrite)
         if json_out:
             print_json(res.summary())
         else:

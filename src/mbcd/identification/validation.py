@@ -64,28 +64,3 @@ def validate(model, log, *, current: str = "raw", robot=None, **processing) -> V
     rms, rel = torque_errors(meas, pred)
     return ValidationResult(rms=rms, relative_error=rel, samples=int(pr.t.size), t=pr.t,
                             measured=meas, predicted=pred)
-
-
-def plot_validation(result: ValidationResult, path=None, joint_names=None):
-    """Measured against predicted torque per joint (matplotlib figure; saved when ``path``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n = result.measured.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n), sharex=True)
-    for j, ax in enumerate(np.atleast_1d(axes)):
-        ax.plot(result.t - result.t[0], result.measured[:, j], lw=0.6, label="measured")
-        ax.plot(result.t - result.t[0], result.predicted[:, j], lw=0.8, label="predicted")
-        ax.set_ylabel(f"{joint_names[j] if joint_names else f'joint {j + 1}'}\nN·m")
-        ax.set_title(f"RMS {result.rms[j]:.2f} N·m", fontsize=8, loc="right")
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("t, s")
-    fig.tight_layout()
-    if path is not None:
-        from ..io.atomic import atomic_path
-
-        with atomic_path(path, overwrite=True) as tmp:
-            fig.savefig(tmp, format=str(path).rsplit(".", 1)[-1])
-    return fig

@@ -3,6 +3,8 @@ predicted torque (validation), observer estimates for several tunings. Arrays in
 matplotlib Figure out; no algorithm is imported here."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 
@@ -13,6 +15,20 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig, path, *, overwrite: bool = False, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` atomically (format from the extension, PNG when none) and close
+    it; an existing file is replaced only with ``overwrite`` (else OutputExistsError)."""
+    from ..io.atomic import atomic_path
+
+    path = Path(path)
+    try:
+        with atomic_path(path, overwrite) as tmp:  # the temporary name has no extension: say the format
+            fig.savefig(tmp, format=(path.suffix.lstrip(".") or "png").lower(), dpi=dpi)
+    finally:
+        _plt().close(fig)
+    return path
 
 
 def _grid(n: int, title: str, sharex=True):
