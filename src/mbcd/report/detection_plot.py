@@ -6,15 +6,17 @@ import numpy as np
 
 
 def plot_detection(t, estimates: dict, bounds: dict | None = None, events: dict | None = None, *,
-                   collision=None, joints=None, path=None, title: str | None = None):
+                   collision=None, joints=None, path=None, overwrite: bool = False,
+                   title: str | None = None):
     """Draw one panel per joint.
 
     ``t`` (N,) s; ``estimates``: label -> tau_d (N, n) N*m (e.g. {"NDOB beta=30": ...});
     ``bounds``: label -> (lower, upper), each (n,) or (N, n) N*m, drawn dashed in the colour of
     the estimate with the same label; ``events``: label -> list of event times (s) or
     (time, joint) pairs, drawn as markers; ``collision`` (N,) bool shades the true contact;
-    ``joints``: 0-based joints to draw (default all). Saves to ``path`` when given and
-    returns the matplotlib Figure."""
+    ``joints``: 0-based joints to draw (default all). Saves to ``path`` when given (atomically;
+    an existing file only with ``overwrite``; the figure is then closed) and returns the
+    matplotlib Figure."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -55,5 +57,7 @@ def plot_detection(t, estimates: dict, bounds: dict | None = None, events: dict 
         fig.suptitle(title)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from .figures import save_figure
+
+        save_figure(fig, path, overwrite=overwrite)
     return fig
