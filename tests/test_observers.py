@@ -486,3 +486,31 @@ def test_residual_on_the_real_ur10e_is_the_low_passed_model_error(ur10e_data):
                 assert np.all(d < 0.05), f"{name} {kind}: mean differs from the static model error by {d}"
             else:
                 assert np.all(rms < eq38), f"{name} {kind}: {rms} not below eq. 38's {eq38}"
+
+
+def test_every_tuning_reports_the_time_constant_it_prescribes(robot):
+    """time_constant (s, per joint) and settling_time = 5 max(time_constant), as the threshold
+    fit uses them: from the gain, cut-off, beta, the SMO's linear poles, the Kalman tuning and
+    the placed poles; None where the tuning sets none (eq. 29)."""
+    n = robot.n_joints
+    cases = {
+        "momentum": (O.make_observer("momentum", robot, gain=[10, 20, 30, 40, 50, 25][:n]), 0.1),
+        "fdyn": (O.make_observer("fdyn", robot, cutoff=20.0), 0.05),
+        "fdyn_bandpass": (O.make_observer("fdyn_bandpass", robot, cutoff=50.0, lower_cutoff=2.0), 0.5),
+        "direct": (O.make_observer("direct", robot, cutoff=100.0), 0.01),
+        "ndob": (O.make_observer("ndob", robot, beta=25.0), 0.04),
+        "smo": (O.make_observer("smo", robot, s=400.0, time_constant=0.03), 0.03),
+        "kalman": (O.make_observer("kalman", robot, time_constant=0.04), 0.04),
+        "momentum_poles": (O.make_observer("momentum_poles", robot, poles=(-20.0, -100.0)), 0.05),
+    }
+    for kind, (obs, slowest) in cases.items():
+        tc = np.asarray(obs.time_constant)
+        assert tc.shape == (n,), kind
+        assert tc.max() == pytest.approx(slowest, rel=1e-9), kind
+        assert obs.settling_time == pytest.approx(5 * slowest, rel=1e-9), kind
+    assert cases["momentum"][0].time_constant[0] == pytest.approx(0.1)
+    eq29 = O.make_observer("smo", robot, t1=30.0, s1=400.0)
+    assert eq29.time_constant is None and eq29.settling_time is None
+    # a Kalman filter configured by hand: the slowest pole of its steady-state filter
+    k = O.KalmanDisturbanceObserver(robot, **O.kalman_tuning(robot, 0.05))
+    assert np.max(k.time_constant) == pytest.approx(0.05, rel=0.05)

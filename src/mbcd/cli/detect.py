@@ -11,28 +11,6 @@ import typer
 _SCHEMES = ("static", "time-varying", "friction-aware")
 
 
-def _settling_time(obs, tuning: Optional[dict] = None) -> Optional[float]:
-    """5 time constants of the observer, s: its own ``time_constant`` when it exposes one,
-    else from the tuning (1/gain, 1/beta, 1/cutoff in s, or time_constant); None if unknown."""
-    import numpy as np
-
-    tc = getattr(obs, "time_constant", None)
-    if callable(tc):
-        tc = tc()
-    if tc is None:
-        # rates (1/s, rad/s) as tuned, else as the observer holds them (e.g. NDOB's default beta)
-        given = {**{k: getattr(obs, k, None) for k in ("beta", "cutoff")}, **(tuning or {})}
-        for key in ("gain", "beta", "cutoff"):
-            if given.get(key) is not None:
-                tc = 1.0 / np.asarray(given[key], float)
-                break
-        else:
-            tc = given.get("time_constant")
-    if tc is None:
-        return None
-    return 5.0 * float(np.max(np.asarray(tc, float)))
-
-
 def _tuning(**opts) -> dict:
     """The tuning options the user gave (None: not given)."""
     return {k: v for k, v in opts.items() if v is not None}
@@ -117,7 +95,7 @@ def thresholds_cmd(
         tuning = _sampled_tuning(observer, _tuning(gain=gain, beta=beta, cutoff=cutoff,
                                                    time_constant=time_constant), logs)
         obs = make_observer(observer, robot, **tuning)
-        settle = _settling_time(obs, tuning)
+        settle = obs.settling_time  # 5 time constants of the tuning, s
         runs = []
         with Progress(transient=True, console=err_console) as progress:
             task = progress.add_task("observer", total=len(logs))

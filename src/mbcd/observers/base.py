@@ -141,6 +141,20 @@ class DisturbanceObserver:
         self._core.reset()
 
     @property
+    def time_constant(self):
+        """(n,) s: the time constant of each joint's estimate as its tuning prescribes (the
+        estimate follows a step of true disturbance as a first-order-like lag), or None when
+        the tuning does not set one (e.g. the pure super-twisting observer of eq. 29)."""
+        return None
+
+    @property
+    def settling_time(self):
+        """5 time constants of the slowest joint, s (the start-up transient a threshold fit
+        must not see, section 3.4), or None when the tuning sets no time constant."""
+        tc = self.time_constant
+        return None if tc is None else 5.0 * float(np.max(tc))
+
+    @property
     def status(self) -> "_core.StepStatus":
         return self._core.status
 

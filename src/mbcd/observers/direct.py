@@ -24,6 +24,11 @@ class DirectObserver(DisturbanceObserver):
         self.config = c
         self._core = _core.DirectObserver(self.robot.core, c)
 
+    @property
+    def time_constant(self) -> np.ndarray:
+        """1/cutoff per joint, s: the acceleration filter's lag."""
+        return 1.0 / np.asarray(self.config.cutoff)
+
 
 def current_estimate(i_target, current, drive_gains) -> np.ndarray:
     """Controller's estimate, eq. 38: tau_d = diag(K) (i_target - i), N*m.

@@ -36,6 +36,14 @@ class FilteredDynamicsObserver(DisturbanceObserver):
         self.config = c
         self._core = _core.FilteredDynamicsObserver(self.robot.core, c)
 
+    @property
+    def time_constant(self) -> np.ndarray:
+        """1/cutoff per joint, s; the band-pass variant settles on the slower of 1/cutoff and
+        1/lower_cutoff."""
+        tc = 1.0 / np.asarray(self.config.cutoff)
+        low = np.asarray(getattr(self.config, "lower_cutoff", np.zeros(0)))
+        return np.maximum(tc, 1.0 / low) if low.size and np.all(low > 0) else tc
+
     @staticmethod
     def realised_cutoff(cutoff, dt: float, prewarp: bool = True):
         """Continuous cut-off W (rad/s) the discrete filter realises: (2/dt) tan(w dt/2)

@@ -214,7 +214,22 @@ class KalmanDisturbanceObserver(DisturbanceObserver):
         """Observer with q_omega (and q_p unless given) from :func:`kalman_tuning` for the
         per-joint time constant (s)."""
         extra = {k: kw.pop(k) for k in ("r_qd", "q_p", "dt", "q_ref") if k in kw}
-        return cls(robot, **kalman_tuning(robot, time_constant, **extra), **kw)
+        obs = cls(robot, **kalman_tuning(robot, time_constant, **extra), **kw)
+        obs._time_constant = np.broadcast_to(np.asarray(time_constant, float), (obs.n,)).copy()
+        return obs
+
+    @property
+    def time_constant(self) -> np.ndarray:
+        """(n,) s: the per-joint time constant the tuning was made for (:meth:`tuned`), else the
+        slowest disturbance pole of the steady-state filter at the zero configuration
+        (:func:`kalman_time_constants`)."""
+        tc = getattr(self, "_time_constant", None)
+        if tc is None:
+            c = self.config
+            tc = kalman_time_constants(self.robot, np.asarray(c.q_omega), np.asarray(c.r_qd),
+                                       np.asarray(c.q_p), dt=c.dt)
+            self._time_constant = tc
+        return tc
 
     @property
     def covariance(self) -> np.ndarray:

@@ -85,3 +85,8 @@ class PolePlacementObserver(DisturbanceObserver):
         c.coriolis = coriolis_method(coriolis)
         self.config = c
         self._core = _core.KalmanDisturbanceObserver(self.robot.core, c)
+
+    @property
+    def time_constant(self) -> np.ndarray:
+        """1 / (slowest |Re(pole)|) per joint, s."""
+        return 1.0 / np.min(np.abs(self.poles.real), axis=1)

@@ -130,6 +130,7 @@ class NonlinearDisturbanceObserver(DisturbanceObserver):
         Y = np.asarray(y, float)
         if Y.ndim == 0:
             Y = float(Y) * np.eye(self.n)
+        self._rate = None if beta is None else float(beta)
         c = _core.NdobConfig()
         c.y = Y
         self.config = c
@@ -137,3 +138,9 @@ class NonlinearDisturbanceObserver(DisturbanceObserver):
             self._core = _core.NonlinearDisturbanceObserver(self.robot.core, c)
         except ValueError as exc:
             raise ValueError(f"NDOB: {exc}") from exc
+
+    @property
+    def time_constant(self):
+        """1/beta per joint, s (beta: the guaranteed minimum convergence rate of eq. 21 or of the
+        LMI of eq. 20), or None when only ``y`` was given."""
+        return None if self._rate is None else np.full(self.n, 1.0 / self._rate)

@@ -66,3 +66,14 @@ class SlidingModeObserver(DisturbanceObserver):
 
         r = as_robot(robot)
         return cls(r, **smo_tuning(r.n_joints, s, time_constant=time_constant, dt=dt), **kw)
+
+    @property
+    def time_constant(self):
+        """(n,) s from the linear terms of eq. 30: the slower root of s^2 + T2 s + S2
+        (as :func:`smo_tuning` places them); None for eq. 29 (T2 = S2 = 0), whose finite-time
+        convergence depends on the disturbance, not on a time constant."""
+        t2, s2 = np.asarray(self.config.t2), np.asarray(self.config.s2)
+        if not (np.all(t2 > 0) and np.all(s2 > 0)):
+            return None
+        disc = np.sqrt(np.maximum(t2 * t2 - 4.0 * s2, 0.0))
+        return 2.0 / (t2 - disc)  # 1 / slow pole, slow pole = (T2 - sqrt(T2^2 - 4 S2)) / 2
