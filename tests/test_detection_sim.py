@@ -183,3 +183,77 @@ def test_thirty_minutes_without_false_alarm(setup_sdp):
         alarms += ev["false_alarm_times"]
     assert seconds >= 30 * 60.0 - 1.0
     assert alarms == [], alarms
+
+
+# --------------------------------------------------------------------------- an arm blocked by a box
+# Issues 6/7: in the demo's hard collision (ptp seed 28, box on the forearm at 5 s, the reference
+# pulls the arm off the box at ~9 s) observers raised events 0.3-1 s after the last contact.
+# Cause: the virtual controller had no anti-windup and no protective stop, so the arm, once
+# released, caught up at full torque and 5x its velocity limit; even the exact model's observer
+# leaves its band there. The simulator now has both (sim.ControllerConfig).
+LEGACY_CONTROLLER = dict(anti_windup=False, following_error_limit=None)
+
+
+def _blocked_arm(vr_truth, controller, nominal=None):
+    from mbcd.robots import ur10e
+    from mbcd.sim import HardCollision, VirtualRobot
+
+    vr = VirtualRobot(nominal or ur10e(), vr_truth, controller=controller)
+    traj = vr.preset("ptp", 10.0, np.random.default_rng([28, 1]))
+    return vr.run(traj, 10.0, rate=1000.0, seed=28, collisions=[HardCollision(t=5.0, link="forearm_link")])
+
+
+def test_events_after_the_release_are_the_runaway_not_the_model():
+    """Exact model (the truth's own dynamics), momentum observer, static bounds from three
+    collision-free runs: the runaway of the legacy controller raises events with no contact;
+    with anti-windup alone, or with the default protective stop, none."""
+    from mbcd.detection import StaticThresholds, evaluate_run
+    from mbcd.observers import make_observer
+    from mbcd.robots import ur10e
+    from mbcd.sim import ControllerConfig, VirtualRobot, default_truth
+
+    nominal = ur10e()
+    truth = default_truth(nominal)
+    vr = VirtualRobot(nominal, truth)
+
+    def est(log):
+        return make_observer("momentum", truth.robot, gain=30.0).run(log)
+
+    fits = []
+    for s in (101, 102, 103):
+        log = vr.run(vr.preset("ptp", 20.0, np.random.default_rng([s, 1])), 20.0, rate=1000.0, seed=s).log
+        fits.append((est(log), log.t))
+    thr = StaticThresholds.fit(fits, margin=0.5, settling_time=5 / 30.0)
+    out = {}
+    for name, cc in (("legacy", ControllerConfig(**LEGACY_CONTROLLER)),
+                     ("anti_windup", ControllerConfig(following_error_limit=None)), ("default", ControllerConfig())):
+        res = _blocked_arm(truth, cc, nominal)
+        L = res.log
+        ev = evaluate_run(thr.detect(est(L), L.t, rearm=True), L.t, L.collision)
+        end = L.t[np.flatnonzero(L.collision)[-1]]
+        assert ev["collisions"][0]["detected"] and ev["collisions"][0]["delay"] <= 0.010, (name, ev["collisions"][0])
+        out[name] = (ev["false_alarm_times"], end, res)
+    fa, end, res = out["legacy"]
+    assert len(fa) >= 3 and min(fa) > end + 0.3, (fa, end)  # measured: 11, from 9.36 s (release 8.96 s)
+    after = res.log.t > end
+    assert np.max(np.abs(res.qd[after]) / nominal.velocity_limit) > 3  # the arm flung off the box
+    assert out["anti_windup"][0] == [] and out["default"][0] == []
+    assert out["default"][2].info["protective_stop"] is not None
+
+
+def test_blocked_arm_no_false_alarm_identified_model(setup):
+    """The issue's chain (identified model, unmodelled Stribeck friction, tau = K*i, noise) on
+    the demo's blocked-arm case with the default controller: detected within 10 ms, and no
+    event anywhere else, for the best scheme and the observers that fired after the release."""
+    from mbcd.detection import evaluate_run
+    from mbcd.sim import ControllerConfig
+
+    S, sc, fit = setup
+    res = _blocked_arm(sc.truth, ControllerConfig(), sc.nominal)
+    L = sc.measured(res.log)
+    assert res.info["protective_stop"] is not None and L.meta["sim"]["velocity_limit_ratio"] < 1.0
+    for scheme in (BEST, "kalman (static)", "ndob b=30 (static)", "smo (static)", "momentum (static)"):
+        ev = evaluate_run(S.Detector(sc, scheme, fit).run(L), L.t, L.collision, merge_gap=S.MERGE_GAP)
+        c = ev["collisions"][0]
+        assert c["detected"] and 0.0 <= c["delay"] <= 0.010, (scheme, c)
+        assert ev["false_alarms"] == 0, (scheme, ev["false_alarm_times"])

@@ -250,3 +250,124 @@ def test_an_unstable_simulation_is_refused_not_logged(tmp_path, monkeypatch):
     with pytest.raises(ModelError, match=r"unstable at t = 1\.0\d* s"):
         simulate(ur10e(), preset="hold", duration=2.0, rate=500,
                  collisions=[Push(t=1.0, link=4, force=1e13, rise=0.01)])
+
+
+# --- a hard collision that blocks the arm for seconds (issues 6/7: "events after the release")
+# The demo's case: ptp seed 28, a box on the forearm's path at 5 s; the reference runs on, then
+# reverses and pulls the arm off the box at ~9 s. Without the controller's safety layers the
+# integral winds up and the arm, once free, catches up at full torque and 5x its velocity
+# limit: observers then leave their bands with no contact, even with the exact model.
+LEGACY = dict(anti_windup=False, following_error_limit=None)
+
+
+@pytest.fixture(scope="module")
+def blocked():
+    from mbcd.sim import ControllerConfig
+
+    nominal = ur10e()
+    runs = {}
+    for name, cc in (("legacy", ControllerConfig(**LEGACY)), ("anti_windup", ControllerConfig(following_error_limit=None)),
+                     ("default", ControllerConfig())):
+        vr = VirtualRobot(nominal, controller=cc)
+        traj = vr.preset("ptp", 10.0, np.random.default_rng([28, 1]))
+        runs[name] = vr.run(traj, 10.0, rate=1000.0, seed=28, collisions=[HardCollision(t=5.0, link="forearm_link")])
+    free = vr.run(traj, 10.0, rate=1000.0, seed=28)  # the same trajectory and noise, no box
+    return vr, runs, free
+
+
+def _exact_residual(vr, log):
+    from mbcd.observers import make_observer
+
+    return make_observer("momentum", vr.truth.robot, gain=30.0).run(log)
+
+
+def test_blocked_arm_without_safety_layers_runs_away(blocked):
+    """The cause of the late events: no hidden contact, no unlogged constraint, no model
+    error, but a runaway motion (wind-up) in which even the exact model's observer leaves
+    the collision-free band."""
+    vr, runs, free = blocked
+    res = runs["legacy"]
+    L, t = res.log, res.log.t
+    end = t[np.flatnonzero(L.collision)[-1]]
+    assert end > 8.9  # held by the box for ~4 s
+    after = t > end + 0.3  # 0.3 s: the observer's decay after the contact (10 time constants)
+    # nothing touches the arm after the release, and nothing unlogged acts on it anywhere:
+    # motor torque + logged external torque = the truth's inverse dynamics (joint limits,
+    # other contacts would break this identity)
+    assert not L.collision[after].any() and np.abs(L.tau_ext[after]).max() == 0
+    assert np.abs(res.qfrc_constraint[after]).max() == 0
+    np.testing.assert_allclose(L.tau + L.tau_ext, _id_true(vr, res), atol=1e-6)
+    # the runaway: 5x the velocity limit, joints 1-2 at their torque limit
+    assert L.meta["sim"]["velocity_limit_ratio"] > 3
+    lim = vr.nominal.effort_limit
+    assert np.mean(np.abs(L.tau[after, :2]) >= lim[:2] - 1e-9) > 0.5
+    band = np.abs(_exact_residual(vr, free.log)[free.log.t > 0.5]).max(0)
+    r = np.abs(_exact_residual(vr, L)[after]).max(0)
+    assert r[0] > 3 * band[0], (r, band)  # measured: 10.0 N*m against 1.8 N*m
+
+
+def test_anti_windup_release_stays_in_the_band(blocked):
+    """With the integral clamped while saturated, the release is a catch-up within the
+    velocity limits and the exact model's residual stays within the collision-free band."""
+    vr, runs, free = blocked
+    L, t = runs["anti_windup"].log, runs["anti_windup"].log.t
+    end = t[np.flatnonzero(L.collision)[-1]]
+    assert end < 9.0 and t[-1] - end > 1.0  # released earlier, with a second of motion after it
+    assert L.meta["sim"]["velocity_limit_ratio"] <= 1.0  # measured 0.98 (was 5.1)
+    band = np.abs(_exact_residual(vr, free.log)[free.log.t > 0.5]).max(0)
+    r = np.abs(_exact_residual(vr, L)[t > end + 0.3]).max(0)
+    assert np.all(r <= 1.25 * band + 0.02), (r, band)  # measured at most 0.96 band (joint 2)
+
+
+def test_protective_stop_holds_a_blocked_arm(blocked):
+    """Default controller: the following error trips the protective stop ~0.12 s after the
+    impact; the free joints decelerate to rest, then the arm holds its pose against the box,
+    within its limits."""
+    from mbcd.sim import ControllerConfig
+
+    vr, runs, _ = blocked
+    res = runs["default"]
+    L, t = res.log, res.log.t
+    ps = L.meta["sim"]["protective_stop"]
+    assert ps == res.info["protective_stop"] and ps is not None
+    assert 5.0 < ps["time"] < 5.3 and ps["limit"] == 0.1
+    assert 0.1 < abs(ps["following_error"]) < 0.11  # the reference moves < 0.01 rad per control tick
+    dec = ControllerConfig().stop_deceleration
+    ramp = (t >= ps["time"]) & (t < ps["time"] + ps["at_rest_after_s"])
+    assert 0.02 < ps["at_rest_after_s"] < 0.2  # the wrist joints were still moving (<= 1 rad/s)
+    assert np.abs(res.qdd_ref[ramp]).max() <= dec + 1e-12
+    # the stop reference starts where the arm is (no step) and moves on continuously
+    i0 = np.flatnonzero(t >= ps["time"])[0]
+    assert np.abs(res.q_ref[i0] - res.q[i0]).max() < 2e-3
+    assert np.abs(np.diff(res.q_ref[i0:], axis=0)).max() < 1e-3  # < 1 rad/s at 1 kHz
+    rest = t >= ps["time"] + ps["at_rest_after_s"]
+    q_hold = np.array(ps["q_hold"])
+    np.testing.assert_allclose(res.q_ref[rest], np.broadcast_to(q_hold, res.q_ref[rest].shape), atol=1e-12)
+    assert np.all(res.qd_ref[rest] == 0) and np.all(res.qdd_ref[rest] == 0)
+    assert np.abs(res.q[rest] - q_hold).max() < 0.01
+    assert L.meta["sim"]["velocity_limit_ratio"] < 0.6  # the trajectory's own speed before the impact
+    assert np.abs(L.tau[t > ps["time"] + 0.1] / vr.nominal.effort_limit).max() < 0.5  # no saturation
+    assert L.collision[t > 9.0].mean() > 0.5  # it still rests on the box: the contact is ongoing
+
+
+def test_safety_layers_leave_collision_free_runs_unchanged(vr_noisy):
+    from mbcd.sim import ControllerConfig
+
+    traj = vr_noisy.preset("ptp", 4.0, np.random.default_rng(3))
+    a = vr_noisy.run(traj, 4.0, rate=500.0, seed=3).log
+    b = VirtualRobot(ur10e(), controller=ControllerConfig(**LEGACY)).run(traj, 4.0, rate=500.0, seed=3).log
+    for f in ("q", "qd", "tau", "current", "tau_ext"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert a.meta["sim"]["protective_stop"] is None and a.meta["sim"]["saturated_samples"] == 0
+
+
+def test_bad_following_error_limit():
+    from mbcd.sim import ControllerConfig
+
+    for bad in (-0.1, 0.0, (0.1, 0.1)):
+        vr = VirtualRobot(ur10e(), controller=ControllerConfig(following_error_limit=bad))
+        with pytest.raises(InputError, match="following_error_limit"):
+            vr.run(vr.preset("hold", 0.1, np.random.default_rng(0)), 0.1)
+    vr = VirtualRobot(ur10e(), controller=ControllerConfig(stop_deceleration=0.0))
+    with pytest.raises(InputError, match="stop_deceleration"):
+        vr.run(vr.preset("hold", 0.1, np.random.default_rng(0)), 0.1)

@@ -13,8 +13,11 @@
    ``min_duration`` consecutive samples beyond a bound) on ``free_runs`` collision-free
    point-to-point runs, then detect on a held-out collision-free run (false alarms) and on
    a hard collision with a box and a soft push (different trajectories from the fit):
-   detection time, delay per joint and false alarms before the onset (Tables 4 and 5),
-   for each observer and for the OR of the slow and fast NDOB (section 3.4's advice).
+   detection time, delay per joint and false alarms (before the onset and after the contact:
+   an event with no contact is a false alarm) (Tables 4 and 5), for each observer and for the
+   OR of the slow and fast NDOB (section 3.4's advice). The box blocks the arm; the virtual
+   robot's protective stop on following error (``sim.ControllerConfig``) then brings it to
+   rest there, as a real UR stops, instead of letting a wound-up controller fling it off the box later.
 
 The virtual robot's truth (the paper's identified UR10e, made physically consistent)
 differs from the nominal URDF the identification starts from. Results are returned as
@@ -416,16 +419,22 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
                 {j: (None if v is None or onset + v > c["end"] + JOINT_WINDOW else 1e3 * v)
                  for j, v in c["joint_delays"].items()},
                 "false_alarms_before_onset": int(sum(e.time < onset for e in res.events)),
-                # events outside every contact window (+ the observer's grace) after the onset: e.g. the
-                # transient when the arm, held by the box for seconds, is released
+                # events outside every contact window (+ the observer's grace) after the onset: with no
+                # contact there, they are false alarms like any other
                 "events_after_contact": [float(x) for x in ev["false_alarm_times"] if x >= onset],
                 "false_alarms": int(ev["false_alarms"]),
             }
+        sim_meta = log.meta.get("sim", {})
         det[rname] = {"true_onset": onset, "end": end,
-                      "max_abs_tau_ext": np.abs(log.tau_ext).max(0).tolist(), "observers": rows}
-    # the brief of the demo: every collision detected in time, no false alarm before an onset
-    # nor on the held-out collision-free run (later events are listed, not hidden)
-    ok = all(r["detected"] and r["false_alarms_before_onset"] == 0 and r["delay_ms"] <= cfg.max_delay_ms
+                      "max_abs_tau_ext": np.abs(log.tau_ext).max(0).tolist(), "observers": rows,
+                      # the virtual robot's own safety layer (sim.ControllerConfig): a hard collision that
+                      # blocks the arm trips its following-error protective stop, as on a real UR; the
+                      # arm then holds the pose (and may keep touching the box) instead of winding up
+                      "protective_stop": sim_meta.get("protective_stop"),
+                      "velocity_limit_ratio": sim_meta.get("velocity_limit_ratio")}
+    # the brief of the demo: every collision detected in time and no false alarm, neither on the
+    # held-out collision-free run nor in a collision run (before the onset or after the contact)
+    ok = all(r["detected"] and r["false_alarms"] == 0 and r["delay_ms"] <= cfg.max_delay_ms
              for d in det.values() for r in d["observers"].values())
     ok = ok and all(v["false_alarms"] == 0 for v in heldout_fa.values())
     summary["detection"] = {
@@ -598,7 +607,11 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
                       f"band widened by {100 * f['margin']:.0f} %, an event needs {f['min_duration_samples']} "
                       f"consecutive samples beyond a bound. An event up to 0.3 s (or 5 time constants of the observer, "
                       f"when longer: its estimate decays after the contact) after a contact ends belongs to it. "
-                      f"Held-out collision-free run: "
+                      f"Any other event is a false alarm, also after a contact. The virtual robot's controller has "
+                      f"anti-windup and a protective stop on following error, as a real one: without them "
+                      f"an arm blocked by the box for seconds wound up and, once released, caught up at full torque "
+                      f"and 5 times its velocity limit, a motion no robot makes (and where even the exact model's "
+                      f"observers leave their bands). Held-out collision-free run: "
                       f"{dd['heldout']['duration_s']:.0f} s, seed {dd['heldout']['seed']}. "
                       f"All detected within {dd['max_delay_ms']:.0f} ms with no false alarm: {dd['all_ok']}.")
         n_j = len(next(iter(s["observers"].values()))["upper"])
@@ -613,11 +626,15 @@ def write_report(result: dict, out: Path, overwrite: bool = True) -> Path:
                             + ["" if jd.get(str(j + 1)) is None else jd[str(j + 1)] for j in range(n_j)]
                             + [r["false_alarms_before_onset"], dd["heldout"]["false_alarms"][oname]["false_alarms"],
                                " ".join(f"{x:.3f}" for x in r.get("events_after_contact", []))])
+            ps = d.get("protective_stop")
+            cap = f"{rname}: true onset {d['true_onset']:.3f} s, last contact {d['end']:.3f} s"
+            if ps:
+                cap += (f"; the virtual robot's protective stop (following error {abs(ps['following_error']):.3f} rad "
+                        f"> {ps['limit']:.2f} rad on joint {ps['joint']}) at {ps['time']:.3f} s: it brings the arm to rest and holds it")
             rep.table(["observer", "detected", "time, s", "delay, ms", "first joint"]
                       + [f"J{j + 1} delay, ms" for j in range(n_j)]
                       + ["false alarms before onset", "false alarms, held-out run",
-                         "events after the contact, s"], rows,
-                      caption=f"{rname}: true onset {d['true_onset']:.3f} s")
+                         "false alarms after the contact, s"], rows, caption=cap)
         for rname, fd in figs.get("detection", {}).items():
             rep.figure(plot_detection(fd["t"], fd["estimates"], fd["bounds"], fd["events"], collision=fd["collision"],
                                       joints=[0, 1, 2], title=rname),

@@ -19,7 +19,23 @@ feed-forward of the *nominal* model, as an industrial joint controller::
 
     tau_cmd = ID_nominal(q*, qd*, qdd*) + Kp e + Kd de + Ki int(e),  e = q* - q_meas
 
-clipped to the effort limit (clipped samples are counted in ``meta['saturated_samples']``).
+clipped to the effort limit (clipped samples are counted in ``meta['saturated_samples']``),
+with the two safety layers a real industrial drive has (without them a hard collision that
+blocks the arm for seconds ends in a runaway: the reference runs on, the integral winds up,
+and on release the arm catches up at full torque, 5x its velocity limit, which no robot does):
+
+- anti-windup (``anti_windup``, clamping): a joint's integral stops growing while its command
+  is saturated in the direction of its error;
+- protective stop on following error (``following_error_limit``, rad): when |e| on any joint
+  exceeds it at a control tick, the controller leaves the trajectory and brings every joint
+  to rest from its measured position and velocity at ``stop_deceleration`` (rad/s^2), then
+  holds that pose (integral reset; feed-forward of the stop reference), as a UR's "position
+  deviates from path" protective stop (a blocked joint, already at rest, holds at once; a
+  free wrist joint is not stopped dead, which would be a transient no robot makes). Collision-free runs track
+  within ~0.01 rad and 150 N pushes on links 3-6 within ~0.03 rad, so the default 0.1 rad
+  only ever fires on a blocked arm. The stop is reported in ``meta['sim']['protective_stop']``
+  and ``SimResult.q_ref``/``qd_ref``/``qdd_ref`` hold the reference actually tracked.
+
 The motor torque is the command (ideal current loop). Logged: ``tau`` = motor torque
 applied (N*m), ``current`` = tau/K + noise (A), ``i_target`` = tau_cmd/K, ``tau_target``
 = tau_cmd, ``tau_ext`` = J^T F of the true external forces (N*m), ``collision``.
@@ -44,7 +60,12 @@ class ControllerConfig:
     """Joint controller. ``rate`` Hz; gains per joint from ``bandwidth`` omega (rad/s) and
     ``damping`` zeta on the true diagonal inertia at the start pose I_j ("tuned on the
     robot"): Kp = omega^2 I (N*m/rad), Kd = 2 zeta omega I (N*m*s/rad), Ki = omega^3 I / 5
-    (N*m/(rad*s)) when ``integral``. ``kp``/``kd``/``ki`` override them."""
+    (N*m/(rad*s)) when ``integral``. ``kp``/``kd``/``ki`` override them.
+    ``anti_windup``: clamp the integral of a joint while its command saturates in the
+    direction of its error. ``following_error_limit`` (rad, one value or one per joint;
+    None: off): protective stop once |q* - q_meas| exceeds it: every joint decelerates
+    from its measured state at ``stop_deceleration`` (rad/s^2) to rest and holds there
+    (module docstring)."""
 
     rate: float = 500.0
     bandwidth: float = 40.0
@@ -53,6 +74,9 @@ class ControllerConfig:
     kp: tuple | None = None
     kd: tuple | None = None
     ki: tuple | None = None
+    anti_windup: bool = True
+    following_error_limit: float | tuple | None = 0.1
+    stop_deceleration: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -73,7 +97,8 @@ class SensorConfig:
 class SimResult:
     """A run: ``log`` (what a robot would record) and the truth at the log instants:
     ``q``, ``qd`` (rad, rad/s, exact), ``qdd`` (rad/s^2, MuJoCo's qacc at that state),
-    ``q_ref``, ``qd_ref``, ``qdd_ref`` (reference), ``force`` (N, world, total external
+    ``q_ref``, ``qd_ref``, ``qdd_ref`` (the reference the controller tracked: after a
+    protective stop, the held pose with zero velocity), ``force`` (N, world, total external
     force on the robot), ``qfrc_constraint`` (N*m, MuJoCo's contact joint torque)."""
 
     log: Log
@@ -86,6 +111,27 @@ class SimResult:
     force: np.ndarray
     qfrc_constraint: np.ndarray
     info: dict = field(default_factory=dict)
+
+
+class _StopReference:
+    """The protective stop's reference from the measured state (q0 rad, v0 rad/s) at the stop:
+    per joint constant deceleration ``dec`` (rad/s^2) to rest, reached after |v0|/dec s at
+    ``q_rest`` = q0 + v0 |v0| / (2 dec), held afterwards. ``(t)`` -> q, qd, qdd (N, n) at
+    t (N,) s after the stop."""
+
+    def __init__(self, q0, v0, dec: float):
+        self.q0, self.v0 = np.array(q0, float), np.array(v0, float)
+        self.a = dec * np.sign(self.v0)
+        self.T = np.abs(self.v0) / dec
+        self.duration = float(self.T.max(initial=0.0))
+        self.q_rest = self.q0 + 0.5 * self.v0 * self.T
+
+    def __call__(self, t):
+        t = np.asarray(t, float)[:, None]
+        tau = np.minimum(t, self.T)
+        moving = t < self.T
+        q = self.q0 + self.v0 * tau - 0.5 * self.a * tau ** 2
+        return q, np.where(moving, self.v0 - self.a * t, 0.0), np.where(moving, -self.a, 0.0) + 0.0 * t
 
 
 def default_start_pose(robot) -> np.ndarray:
@@ -175,6 +221,20 @@ class VirtualRobot:
         ki = (np.asarray(c.ki, float) if c.ki is not None else
               (w ** 3 * I / 5 if c.integral else np.zeros(self.n)))
         return kp, kd, ki
+
+    def _following_error_limit(self) -> np.ndarray | None:
+        """(n,) rad of the protective stop, or None (off); InputError for a bad value."""
+        v = self.controller.following_error_limit
+        if v is None:
+            return None
+        dec = self.controller.stop_deceleration
+        if not (isinstance(dec, (int, float)) and dec > 0 and math.isfinite(dec)):
+            raise InputError(f"controller stop_deceleration {dec!r} rad/s^2; expected a positive number")
+        a = np.broadcast_to(np.asarray(v, float), (self.n,)) if np.ndim(v) == 0 else np.asarray(v, float)
+        if a.shape != (self.n,) or not np.all(a > 0):
+            raise InputError(f"controller following_error_limit {v!r} rad; expected a positive number "
+                             f"or {self.n} positive numbers (one per joint), or None (no protective stop)")
+        return a
 
     def _every(self, rate: float, what: str) -> int:
         if not (rate > 0 and math.isfinite(rate)):
@@ -288,6 +348,11 @@ class VirtualRobot:
         box = -1
         if hard:
             spec = build_spec(self.truth, timestep=h)
+            # Newton's default stop (relative improvement 1e-8) leaves the contact solve
+            # unconverged while the arm is pressed against the box: the logged contact torque
+            # then differs from what acted by up to ~0.01 N*m; 1e-14 makes them agree to ~1e-10
+            # N*m at no measurable cost (the solve converges in a few more iterations)
+            spec.option.tolerance = 1e-14
             spec.worldbody.add_geom(
                 name="obstacle", type=mj.mjtGeom.mjGEOM_BOX, size=[0.1, 0.1, 0.1],
                 pos=[0, 0, -10], contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
@@ -326,6 +391,11 @@ class VirtualRobot:
             fs_extra = np.asarray(strib.fs, float) - fc
         K_drive = self.truth.drive_gains
         dt_c = ce * h
+        fe_lim = self._following_error_limit()
+        anti_windup = bool(self.controller.anti_windup)
+        stop = None  # the protective stop, once it happened: {"time", "step", "joint", ...}
+        zero = np.zeros(n)
+        stop_ref = ff_hold = None
 
         out_q = np.empty((N, n)); out_qd = np.empty((N, n)); out_qdd = np.empty((N, n))
         out_tau = np.empty((N, n)); out_cmd = np.empty((N, n)); out_ext = np.zeros((N, n))
@@ -353,13 +423,41 @@ class VirtualRobot:
                 j = k // ce
                 qm = np.round(q / res) * res if res > 0 else q
                 qdm = qd + vnoise[j] if vnoise is not None else qd
-                e = q_ref_all[k] - qm
-                integ += e * dt_c
-                cmd = ff[j] + kp * e + kd * (qd_ref_all[k] - qdm) + ki * integ
+                if stop is None and fe_lim is not None:
+                    fe = np.abs(q_ref_all[k] - qm) - fe_lim
+                    if np.any(fe > 0):
+                        jj = int(np.argmax(fe))
+                        stop_ref = _StopReference(qm, qdm, self.controller.stop_deceleration)
+                        stop = {"time": float(k * h), "step": k, "joint": jj + 1,
+                                "following_error": float(q_ref_all[k, jj] - qm[jj]),
+                                "limit": float(fe_lim[jj]), "at_rest_after_s": stop_ref.duration,
+                                "q_hold": stop_ref.q_rest.tolist()}
+                        ff_hold = self.nominal.inverse_dynamics(stop_ref.q_rest[None], zero[None], zero[None])[0]
+                        integ[:] = 0.0  # the drive restarts from the stop reference
+                if stop is None:
+                    q_r, qd_r, ff_j = q_ref_all[k], qd_ref_all[k], ff[j]
+                else:
+                    ts = (k - stop["step"]) * h
+                    if ts >= stop_ref.duration:
+                        q_r, qd_r, ff_j = stop_ref.q_rest, zero, ff_hold
+                    else:
+                        q_r, qd_r, qdd_r = (a[0] for a in stop_ref(np.array([ts])))
+                        ff_j = self.nominal.inverse_dynamics(q_r[None], qd_r[None], qdd_r[None])[0]
+                e = q_r - qm
+                integ_new = integ + e * dt_c
+                cmd = ff_j + kp * e + kd * (qd_r - qdm) + ki * integ_new
                 over = np.abs(cmd) > lim
                 if over.any():
                     saturated += 1
+                    if anti_windup:
+                        # clamping: no integration on a joint saturated in the direction the
+                        # integral pushes it (it would only wind up)
+                        frozen = over & (np.sign(e) == np.sign(cmd))
+                        if frozen.any():
+                            integ_new[frozen] = integ[frozen]
+                            cmd = ff_j + kp * e + kd * (qd_r - qdm) + ki * integ_new
                     cmd = np.clip(cmd, -lim, lim)
+                integ = integ_new
             s = np.tanh(qd / vs) if vs > 0 else np.sign(qd)
             fr = fc * s + fo
             if strib is not None:
@@ -424,6 +522,15 @@ class VirtualRobot:
         current = out_tau / K_drive + (inoise if inoise is not None else 0.0)
         lo, hi = self.nominal.position_lower, self.nominal.position_upper
         viol = float(np.max(np.maximum(out_q - hi, lo - out_q).max(), initial=0.0))
+        vlim = self.nominal.velocity_limit
+        vok = np.isfinite(vlim) & (vlim > 0)
+        # the largest |qd| / velocity limit over the logged samples (> 1: faster than the robot may move)
+        vratio = float(np.max(np.abs(out_qd[:, vok]) / vlim[vok], initial=0.0)) if vok.any() else None
+        q_ref_log, qd_ref_log, qdd_ref_log = q_ref_all[idx], qd_ref_all[idx], qdd_ref_all[idx]
+        if stop is not None:  # the reference actually tracked after the protective stop
+            after = idx >= stop["step"]
+            q_ref_log[after], qd_ref_log[after], qdd_ref_log[after] = stop_ref((idx[after] - stop["step"]) * h)
+        info["protective_stop"] = stop
         meta = {
             "robot": self.nominal.name, "source": "mbcd.sim", "rate_hz": float(rate),
             "seed": int(seed), "joint_names": self.nominal.joint_names,
@@ -432,6 +539,7 @@ class VirtualRobot:
                     "sensors": asdict(self.sensors), "trajectory": trajectory.kind,
                     "collisions": [dict(asdict(c), kind=c.kind) for c in collisions],
                     "saturated_samples": saturated, "joint_limit_violation": viol,
+                    "velocity_limit_ratio": vratio,
                     "model_check_error": self.model_error, **info},
             "truth": self.truth.summary(),
             "tau_source": "simulated motor torque",
@@ -439,8 +547,8 @@ class VirtualRobot:
         log = Log(t=t_all[idx], q=q_log, qd=qd_log, tau=out_tau, current=current,
                   i_target=out_cmd / K_drive, tau_target=out_cmd, tau_ext=out_ext,
                   collision=out_coll, meta=meta)
-        return SimResult(log=log, q=out_q, qd=out_qd, qdd=out_qdd, q_ref=q_ref_all[idx],
-                         qd_ref=qd_ref_all[idx], qdd_ref=qdd_ref_all[idx], force=out_F,
+        return SimResult(log=log, q=out_q, qd=out_qd, qdd=out_qdd, q_ref=q_ref_log,
+                         qd_ref=qd_ref_log, qdd_ref=qdd_ref_log, force=out_F,
                          qfrc_constraint=out_qc, info=info)
 
 
