@@ -368,6 +368,13 @@ class Detector:
         return detect_multi(chans, log.t, qd=qd, qdd=qdd, rearm=True)
 
 
+def grace(detector: Detector) -> float:
+    """s after a contact ends during which an event still belongs to it: the slowest observer
+    of the scheme needs ~5 time constants to decay after a long, large contact (e.g. NDOB
+    beta = 5: 1 s), and 0.3 s at least for a short impact."""
+    return max(0.3, max(settling_time(o) for o in detector.obs_names))
+
+
 def evaluate(detector: Detector, logs, est_cache=None, truth=None) -> dict:
     """summarize() over logs, plus the per-run evaluations. ``truth``: the 1 kHz logs the
     (decimated) ``logs`` came from: onsets and delays are then measured against the true
@@ -376,5 +383,6 @@ def evaluate(detector: Detector, logs, est_cache=None, truth=None) -> dict:
     for i, lg in enumerate(logs):
         cache = None if est_cache is None else est_cache.setdefault(i, {})
         ref = lg if truth is None else truth[i]
-        evs.append(evaluate_run(detector.run(lg, cache), ref.t, ref.collision, merge_gap=MERGE_GAP))
+        evs.append(evaluate_run(detector.run(lg, cache), ref.t, ref.collision, merge_gap=MERGE_GAP,
+                                grace=grace(detector)))
     return {"summary": summarize(evs), "runs": evs}

@@ -371,3 +371,26 @@ def test_bad_following_error_limit():
     vr = VirtualRobot(ur10e(), controller=ControllerConfig(stop_deceleration=0.0))
     with pytest.raises(InputError, match="stop_deceleration"):
         vr.run(vr.preset("hold", 0.1, np.random.default_rng(0)), 0.1)
+
+
+def test_cli_reports_the_protective_stop(tmp_path):
+    """`mbcd simulate` says when the controller's protective stop fired (a blocked arm), and
+    null when it did not."""
+    import json
+
+    import typer
+    from typer.testing import CliRunner
+
+    from mbcd.cli.sim import register
+
+    app = typer.Typer()
+    register(app)
+    app.command("noop")(lambda: None)
+    args = ["simulate", "--preset", "ptp", "--duration", "8", "--rate", "500", "--seed", "28", "--json"]
+    r = CliRunner().invoke(app, args + ["--collision", "hard:t=5,link=forearm_link", "--out", str(tmp_path / "a.csv")])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["collision_samples"] > 0 and 5.0 < s["protective_stop_time"] < 5.5
+    r = CliRunner().invoke(app, args + ["--out", str(tmp_path / "b.csv")])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["protective_stop_time"] is None

@@ -106,7 +106,7 @@ def _print_detection(console, s: dict) -> None:
         console.print(t)
     console.print("FA<onset: false alarms before the true onset; FA free: false alarms on the held-out "
                   "collision-free run; after: events later than the observer's grace after a contact ended "
-                  "(0.3 s, or 5 observer time constants when longer: release transients)")
+                  "(0.3 s, or 5 observer time constants when longer: the estimate's decay)")
     console.print(f"thresholds: {f['runs']} collision-free runs, {f['duration_s']:.0f} s, margin {f['margin']:.0%}, "
                   f"min duration {f['min_duration_samples']} samples; held-out run {dd['heldout']['duration_s']:.0f} s; "
                   f"all detected within {dd['max_delay_ms']:.0f} ms without false alarms: {dd['all_ok']}")

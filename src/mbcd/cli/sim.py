@@ -88,12 +88,17 @@ def simulate_cmd(
                "collision_samples": int(res.log.collision.sum()),
                "max_tracking_error_rad": float(np.abs(res.q - res.q_ref).max()),
                "saturated_samples": res.log.meta["sim"]["saturated_samples"]}
+    stop = res.log.meta["sim"].get("protective_stop")
+    summary["protective_stop_time"] = None if stop is None else stop["time"]
     if as_json:
         typer.echo(json.dumps(summary))
     else:
         console.print(f"wrote {path}: {summary['samples']} samples at {rate:g} Hz, "
                       f"{summary['collision_samples']} in collision, max tracking error "
                       f"{summary['max_tracking_error_rad']:.2e} rad")
+        if stop is not None:
+            console.print(f"protective stop at t = {stop['time']:.3f} s (joint {stop['joint']} deviated from "
+                          "its path): the arm decelerated to rest and held its pose")
 
 
 def register(app: typer.Typer) -> None:
