@@ -356,3 +356,178 @@ def test_drive_gains_cli_warns_on_weak_joint_1_and_fixes_it(ur10e_data):
     assert fixed["warnings"] == [] and fixed["std"][0] == 0.0
     # with K1 anchored the others are within 10 % of Table 2 (free: K2 10.79, K6 10.64)
     np.testing.assert_allclose(fixed["gains"], K_TABLE2, rtol=0.10)
+
+
+# ---------------------------------------------------------------------------- std, friction sign (H10)
+def test_hac_std_matches_the_exact_sampling_std_of_ar1_noise():
+    """Least squares with AR(1) noise (rho = 0.9, like a zero-phase filtered residual): the exact
+    covariance is B X^T Sigma X B (Sigma_ij = s^2 rho^|i-j| / (1 - rho^2), B = (X^T X)^-1). Over
+    200 noise draws the prewhitened HAC std averages within 8 % of it and covers the error at
+    2 std ~95 % of the time; without prewhitening it is ~10 % low; the white std is
+    ~sqrt((1 + rho) / (1 - rho)) = 4.4x low."""
+    import scipy.signal
+
+    from mbcd.identification.estimation import hac_covariance
+
+    N, rho, s = 4000, 0.9, 0.3
+    t = np.linspace(0, 40, N)
+    X = np.column_stack([np.ones(N), np.sin(0.7 * t), np.cos(1.3 * t) * t / 40])  # one joint, r = 3
+    lag = np.abs(np.subtract.outer(np.arange(N), np.arange(N)))
+    Sigma = s ** 2 * rho ** lag / (1 - rho ** 2)
+    B = np.linalg.inv(X.T @ X)
+    exact = np.sqrt(np.diag(B @ X.T @ Sigma @ X @ B))
+    p_true = np.array([1.0, -2.0, 0.5])
+    rng = np.random.default_rng(4)
+    est, hac, plain, white = [], [], [], []
+    for _ in range(200):
+        e = scipy.signal.lfilter([1.0], [1.0, -rho], rng.normal(0, s, N + 300))[300:]  # stationary AR(1)
+        y = X @ p_true + e
+        fit = ols(X, y, 1)
+        assert fit.info["covariance"]["kind"] == "hac"
+        est.append(fit.pi_b)
+        hac.append(fit.std)
+        C, L = hac_covariance(X, y - X @ fit.pi_b, 1, prewhiten=False)
+        plain.append(np.sqrt(np.diag(C)))
+        white.append(ols(X, y, 1, covariance="white").std)
+    est, hac, plain, white = map(np.array, (est, hac, plain, white))
+    np.testing.assert_allclose(est.std(axis=0), exact, rtol=0.15)  # the reference itself
+    np.testing.assert_allclose(hac.mean(axis=0), exact, rtol=0.08)
+    cover = np.mean(np.abs(est - p_true) < 2 * hac, axis=0)
+    assert np.all((cover > 0.9) & (cover < 0.99)), cover
+    assert np.all(plain.mean(axis=0) < 0.97 * exact) and np.all(plain.mean(axis=0) > 0.75 * exact)
+    assert L > 20  # Andrews' bandwidth on the raw AR(1) scores
+    assert np.all(white.mean(axis=0) < exact / 3)
+    # L = 0 is White's heteroskedasticity-consistent form: on homoskedastic data ~ the white std
+    C0, L0 = hac_covariance(X, y - X @ fit.pi_b, 1, bandwidth=0, prewhiten=False)
+    assert L0 == 0
+    np.testing.assert_allclose(np.sqrt(np.diag(C0)), white[-1], rtol=0.1)
+    # two runs: no lag crosses the boundary; halves of one run give nearly the same std
+    Ch, _ = hac_covariance(X, y - X @ fit.pi_b, 1, bandwidth=30, segments=[N // 2, N - N // 2])
+    Cf, _ = hac_covariance(X, y - X @ fit.pi_b, 1, bandwidth=30)
+    np.testing.assert_allclose(np.sqrt(np.diag(Ch)), np.sqrt(np.diag(Cf)), rtol=0.05)
+    with pytest.raises(ValueError, match="segments"):
+        hac_covariance(X, y, 1, segments=[10])
+
+
+def test_friction_sign_setting():
+    from mbcd.identification.estimation import DEFAULT_SIGN_VELOCITY, friction_sign_setting
+    from mbcd.identification.friction import DEAD_BAND_VELOCITY
+
+    assert friction_sign_setting() == ("smooth", DEFAULT_SIGN_VELOCITY)
+    assert friction_sign_setting(None, 0.0) == ("exact", 0.0)
+    assert friction_sign_setting(None, 0.03) == ("smooth", 0.03)
+    assert friction_sign_setting("dead-band") == ("dead_band", DEAD_BAND_VELOCITY)
+    assert friction_sign_setting("dead_band", 0.005) == ("dead_band", 0.005)
+    assert friction_sign_setting("exact") == ("exact", 0.0)
+    for bad in (("exact", 0.01), ("smooth", 0.0), ("sign", None), (None, -1.0), ("smooth", float("nan"))):
+        with pytest.raises(ValueError):
+            friction_sign_setting(*bad)
+
+
+def test_identify_and_drive_gains_take_the_friction_sign(tmp_path):
+    """Data made with a dead-band sign (v = 0.05 rad/s, wide so that many samples are inside):
+    identify() and estimate_drive_gains() fitted with that sign recover the truth exactly
+    (noise-free), store the sign, and the default smooth sign does not."""
+    r = ur10e()
+    truth = _truth(r)
+    b = compute_base_parameters(r)
+    rt = r.with_parameters(truth)
+    rt.set_friction_sign("dead_band", 0.05)
+    tr = _trajectory(r.n, 1, amp=0.3)
+    t, q, qd, qdd = tr.sample(200.0)
+    tau = rt.inverse_dynamics(q, qd, qdd)
+    assert np.mean(np.abs(qd) < 0.05) > 0.05
+    from mbcd.io import Log
+
+    log = Log(t=t, q=q, qd=qd, tau=tau, meta={"source": "synthetic"})
+    noproc = {"cutoff": 90.0}
+    m_db, fit_db = identify(r, log, method="ols", friction_sign="dead_band", friction_sign_velocity=0.05,
+                            processing=noproc)
+    m_sm, fit_sm = identify(r, log, method="ols", processing=noproc)
+    assert (m_db.friction_sign, m_db.friction_sign_velocity) == ("dead_band", 0.05)
+    assert m_db.meta["friction_sign"] == {"kind": "dead_band", "velocity": 0.05}
+    assert (m_sm.friction_sign, m_sm.friction_sign_velocity) == ("smooth", 0.01)
+    back = IdentifiedModel.from_json(m_db.to_json(tmp_path / "m.json"))
+    assert (back.friction_sign, back.friction_sign_velocity) == ("dead_band", 0.05)
+    assert back.robot().friction_sign == "dead_band"
+    # filtering at 90 Hz of 200 Hz data leaves a small error; the dead-band fit is far better
+    assert fit_db.residual_rms.max() < 0.2 * fit_sm.residual_rms.max(), (fit_db.residual_rms, fit_sm.residual_rms)
+    # drive gains with the exact states (no filtering): exact with the right sign
+    K = np.linspace(8.0, 11.0, r.n)
+    loaded = truth.copy().reshape(r.n, 14)
+    loaded[-1, :10] += rigid_body_block(2.805, [0.05, 0.03, 0.08], np.diag([0.01, 0.012, 0.008]))
+    rl = r.with_parameters(loaded.reshape(-1))
+    rl.set_friction_sign("dead_band", 0.05)
+    iu, il = tau / K, rl.inverse_dynamics(q, qd, qdd) / K
+    runs = ((q, qd, qdd, iu), (q, qd, qdd, il))
+    res = estimate_drive_gains(r, b, *runs, 2.805, friction_sign="dead_band", friction_sign_velocity=0.05)
+    np.testing.assert_allclose(res.gains, K, rtol=1e-7)
+    assert (res.friction_sign, res.friction_sign_velocity) == ("dead_band", 0.05)
+    assert res.summary()["friction_sign"] == "dead_band"
+    dflt = estimate_drive_gains(r, b, *runs, 2.805)
+    assert dflt.friction_sign == "smooth" and np.abs(dflt.gains / K - 1).max() > 1e-4
+    assert r.friction_sign == "exact"  # the caller's robot is not changed
+
+
+def test_cli_friction_sign_options(tmp_path):
+    r = ur10e()
+    truth = _truth(r)
+    t, q, qd, qdd, tau = _synthetic(r, truth, noise=0.05, periods=1, amp=0.8)
+    from mbcd.io import Log
+    from mbcd.io.csv import write_csv
+
+    f = tmp_path / "run.csv"
+    write_csv(Log(t=t, q=q, qd=qd, tau=tau), f)
+    out = tmp_path / "m.json"
+    res = json.loads(_cli("identify", "--robot", "ur10e", "--data", f, "--method", "ols", "--friction-sign",
+                          "dead-band", "--out", out, "--json").stdout)
+    assert res["friction_sign"] == "dead_band" and res["friction_sign_velocity"] == 0.002
+    m = IdentifiedModel.from_json(out)
+    assert (m.friction_sign, m.friction_sign_velocity) == ("dead_band", 0.002)
+    from typer.testing import CliRunner
+
+    from mbcd.cli.app import app
+
+    bad = CliRunner().invoke(app, ["identify", "--robot", "ur10e", "--data", str(f), "--friction-sign",
+                                   "exact", "--sign-velocity", "0.01", "--out", str(tmp_path / "x.json")])
+    assert isinstance(bad.exception, InputError) and "--friction-sign" in str(bad.exception)
+    assert not (tmp_path / "x.json").exists()
+    # drive-gains takes the same options (and reports the sign it used)
+    fl = tmp_path / "loaded.csv"
+    loaded = truth.copy().reshape(r.n, 14)
+    loaded[-1, :10] += rigid_body_block(2.805, [0.05, 0.03, 0.08], np.diag([0.01, 0.012, 0.008]))
+    rl = r.with_parameters(loaded.reshape(-1))
+    rl.set_friction_sign("smooth", 0.01)
+    K = np.linspace(8.0, 11.0, r.n)
+    write_csv(Log(t=t, q=q, qd=qd, current=tau / K), tmp_path / "unloaded.csv")
+    write_csv(Log(t=t, q=q, qd=qd, current=rl.inverse_dynamics(q, qd, qdd) / K), fl)
+    dg = json.loads(_cli("drive-gains", "--robot", "ur10e", "--unloaded", tmp_path / "unloaded.csv", "--loaded", fl,
+                         "--load-mass", "2.805", "--method", "ols", "--friction-sign", "exact", "--json").stdout)
+    assert dg["friction_sign"] == "exact" and dg["friction_sign_velocity"] == 0.0
+
+
+def test_dead_band_fit_predicts_real_holds_without_coulomb(ur10e_data):
+    """Fitted (not only evaluated) with the dead-band sign on 30sec_12harm rows 635-3510 with
+    Table 2 gains: on the static holds p1..p5 the model has no +-fc (F = fv qd + fo on the raw
+    qd), and its worst hold RMS on joint 6 is far below an exact-sign fit's."""
+    from mbcd.identification.friction import DEAD_BAND_VELOCITY
+    from mbcd.io import read_ur31
+
+    log = read_ur31(ur10e_data / "identification_data" / "ur-20_02_10-30sec_12harm.csv", rows="635:3510",
+                    drive_gains=K_TABLE2)
+    m_db, _ = identify(ur10e(), log, method="sdp", drive_gains=K_TABLE2, friction_sign="dead_band")
+    m_ex, _ = identify(ur10e(), log, method="sdp", drive_gains=K_TABLE2, friction_sign="exact")
+    assert (m_db.friction_sign, m_db.friction_sign_velocity) == ("dead_band", DEAD_BAND_VELOCITY)
+    db = m_db.robot()
+    worst = {"db": np.zeros(6), "ex": np.zeros(6)}
+    for k in range(1, 6):
+        hold = read_ur31(ur10e_data / "validation_data" / f"ur-20_01_17-p{k}.csv")
+        np.testing.assert_allclose(db.friction(hold.qd), db.parameters.viscous * hold.qd + db.parameters.offset,
+                                   rtol=0, atol=1e-12)
+        for key, mm in (("db", m_db), ("ex", m_ex)):
+            worst[key] = np.maximum(worst[key], validate(mm, hold).rms)
+    print("worst hold RMS dead-band fit", worst["db"].round(2), "exact-sign fit", worst["ex"].round(2))
+    fc6 = m_db.parameters.coulomb[5]
+    assert fc6 > 0.5
+    assert worst["ex"][5] > worst["db"][5] + 0.5 * fc6
+    assert np.all(worst["db"] <= 1.02 * worst["ex"])  # measured: equal within 1 % on joints 1-4

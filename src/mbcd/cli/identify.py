@@ -23,6 +23,23 @@ def _read(spec: str, format: Optional[str], rows: Optional[str], drive_gains=Non
                     joint_names=joint_names, topic=topic)
 
 
+FRICTION_SIGN_HELP = ("Coulomb sign s(qd): exact | smooth (tanh(qd/v)) | dead-band (0 for |qd| < v); "
+                      "default smooth")
+SIGN_VELOCITY_HELP = ("v of the friction sign, rad/s (smooth default 0.01, dead-band default 0.002); "
+                      "alone: smooth with this v, 0 = exact")
+
+
+def _friction_sign(kind: Optional[str], velocity: Optional[float]) -> tuple:
+    """(kind, v) from --friction-sign / --sign-velocity; InputError naming the option."""
+    from ..errors import InputError
+    from ..identification.estimation import friction_sign_setting
+
+    try:
+        return friction_sign_setting(kind, velocity)
+    except ValueError as exc:
+        raise InputError(f"--friction-sign/--sign-velocity: {exc}") from None
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def excite(
@@ -74,6 +91,8 @@ def register(app: typer.Typer) -> None:
         fix_gain: List[str] = typer.Option([], "--fix-gain",
                                            help="J=K: joint J's gain (1-based) known a priori, N*m/A, "
                                                 "e.g. 1=10.0 (repeatable)"),
+        friction_sign: Optional[str] = typer.Option(None, "--friction-sign", help=FRICTION_SIGN_HELP),
+        sign_velocity: Optional[float] = typer.Option(None, "--sign-velocity", help=SIGN_VELOCITY_HELP),
         json_out: bool = typer.Option(False, "--json"),
     ):
         """Drive gains K (N*m/A) from an unloaded and a loaded run (eqs. 9-10).
@@ -82,7 +101,6 @@ def register(app: typer.Typer) -> None:
         from ..errors import InputError
         from ..identification import compute_base_parameters, process
         from ..identification.drive_gains import METHODS, estimate_drive_gains, parse_fixed_gains
-        from ..identification.estimation import DEFAULT_SIGN_VELOCITY
         from ..robots import load_robot
 
         r = load_robot(robot)
@@ -90,7 +108,7 @@ def register(app: typer.Typer) -> None:
             fixed = parse_fixed_gains(fix_gain, r.n_joints)
         except ValueError as exc:
             raise InputError(f"--fix-gain: {exc}") from None
-        r.friction_sign_velocity = DEFAULT_SIGN_VELOCITY
+        sign = _friction_sign(friction_sign, sign_velocity)
         base = compute_base_parameters(r)
         runs = []
         for spec, rows in ((unloaded, rows_unloaded), (loaded, rows_loaded)):
@@ -98,8 +116,9 @@ def register(app: typer.Typer) -> None:
             pr = process(log.t, log.q, log.qd, log.current, file=log.meta.get("source"))
             runs.append((pr.q, pr.qd, pr.qdd, pr.tau))
         methods = METHODS if method is None else (method,)
-        results = {m: estimate_drive_gains(r, base, runs[0], runs[1], load_mass, method=m,
-                                           fixed=fixed).summary() for m in methods}
+        results = {m: estimate_drive_gains(r, base, runs[0], runs[1], load_mass, method=m, fixed=fixed,
+                                           friction_sign=sign[0], friction_sign_velocity=sign[1]).summary()
+                   for m in methods}
         warnings = list(dict.fromkeys(w for d in results.values() for w in d["warnings"]))
         for w in warnings:
             err_console.print(f"warning: {w}")
@@ -120,8 +139,8 @@ def register(app: typer.Typer) -> None:
         consistency: str = typer.Option("full", "--consistency", help="semi (eq. 7) | full (eq. 8)"),
         mass_bound: Optional[float] = typer.Option(None, "--mass-bound",
                                                    help="SDP: 0 <= m <= FACTOR * nominal mass"),
-        sign_velocity: float = typer.Option(0.01, "--sign-velocity",
-                                            help="v_s of the smooth Coulomb sign tanh(qd/v_s), rad/s (0: sign)"),
+        friction_sign: Optional[str] = typer.Option(None, "--friction-sign", help=FRICTION_SIGN_HELP),
+        sign_velocity: Optional[float] = typer.Option(None, "--sign-velocity", help=SIGN_VELOCITY_HELP),
         topic: Optional[str] = typer.Option(None, "--topic",
                                             help="ROS 2 bag: JointState topic (default: the bag's only one)"),
         out: Path = typer.Option(..., "--out", help="MODEL.json"),
@@ -137,11 +156,14 @@ def register(app: typer.Typer) -> None:
         if rows is not None and len(data) > 1:
             raise InputError("--rows is for a single --data run; use FILE@A:B for several")
         K = parse_floats(drive_gains, r.n_joints, "--drive-gains")
+        sign = _friction_sign(friction_sign, sign_velocity)
         logs = [_read(d, format, rows, joint_names=r.joint_names, topic=topic) for d in data]
         model, fit = run_identify(r, logs, method=method, consistency=consistency, drive_gains=K,
-                                  friction_sign_velocity=sign_velocity, mass_upper_factor=mass_bound)
+                                  friction_sign=sign[0], friction_sign_velocity=sign[1],
+                                  mass_upper_factor=mass_bound)
         model.to_json(out, overwrite=overwrite)
         summary = {"method": method, "status": fit.status, "n_base": int(fit.pi_b.size),
+                   "friction_sign": model.friction_sign, "friction_sign_velocity": model.friction_sign_velocity,
                    "residual_rms": fit.residual_rms.tolist(), "out": str(out)}
         if json_out:
             print_json(summary)

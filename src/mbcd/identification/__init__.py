@@ -9,7 +9,8 @@ import numpy as np
 
 from ..errors import InputError
 from .base_parameters import BaseParameters, compute_base_parameters
-from .estimation import DEFAULT_SIGN_VELOCITY, Fit, check_excitation, lmi_min_eigenvalues, observation, ols, sdp, wls
+from .estimation import (DEFAULT_SIGN_VELOCITY, Fit, check_excitation, friction_sign_setting, hac_covariance,
+                         lmi_min_eigenvalues, observation, ols, sdp, with_friction_sign, wls)
 from .model import IdentifiedModel
 from .processing import check_time_steps, lowpass, process, process_log
 from .validation import ValidationResult, validate
@@ -18,26 +19,30 @@ METHODS = ("ols", "wls", "sdp")
 
 
 def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", drive_gains=None,
-             friction_sign_velocity: float = DEFAULT_SIGN_VELOCITY, mass_upper_factor: float | None = None,
-             base: BaseParameters | None = None, nominal=None, processing: dict | None = None,
+             friction_sign: str | None = None, friction_sign_velocity: float | None = None,
+             mass_upper_factor: float | None = None, base: BaseParameters | None = None, nominal=None,
+             processing: dict | None = None, covariance: str = "hac",
              meta: dict | None = None) -> tuple[IdentifiedModel, Fit]:
     """Identify ``robot``'s parameters from one or more Logs (paper section 2.1).
 
     Each log is processed (:func:`process`: zero-phase filter, central-difference qdd) and
     its torque is ``log.tau`` (N*m), or ``drive_gains * log.current`` when ``drive_gains``
     (N*m/A) is given. ``method``: 'ols' (eq. 6), 'wls' or 'sdp' (eqs. 7-8 with
-    ``consistency`` 'full' or 'semi'). The Coulomb term uses tanh(qd / v_s) with
-    ``friction_sign_velocity`` v_s (rad/s; 0 = exact sign). Dependent parameters and mass
-    bounds refer to ``nominal`` (default: the robot's description)."""
+    ``consistency`` 'full' or 'semi'). The Coulomb term uses the sign ``friction_sign``
+    ('exact', 'smooth' tanh(qd / v), 'dead_band' 0 for |qd| < v) with
+    ``friction_sign_velocity`` v rad/s (defaults: :func:`estimation.friction_sign_setting`;
+    with no kind, smooth with v = :data:`DEFAULT_SIGN_VELOCITY`, exact for v = 0); both are
+    stored in the model. ``covariance``: 'hac' (default) or 'white' parameter std
+    (:mod:`mbcd.identification.estimation`). Dependent parameters and mass bounds refer to
+    ``nominal`` (default: the robot's description)."""
     if method not in METHODS:
         raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")
     logs = [logs] if not isinstance(logs, (list, tuple)) else list(logs)
-    r = robot.copy()
-    r.friction_sign_velocity = friction_sign_velocity
+    r, sign, v_sign = with_friction_sign(robot, friction_sign, friction_sign_velocity)
     nominal = r.parameters if nominal is None else nominal
     base = compute_base_parameters(r) if base is None else base
     K = None if drive_gains is None else np.asarray(drive_gains, float)
-    Ws, Ts, sources = [], [], []
+    Ws, Ts, sources, segments = [], [], [], []
     for log in logs:
         src = log.meta.get("source")
         if K is not None:
@@ -54,30 +59,36 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
         Wb, T = observation(r, base, pr.q, pr.qd, pr.qdd, pr.tau)
         Ws.append(Wb)
         Ts.append(T)
+        segments.append(int(pr.t.size))
         sources.append({"source": src, "rows": log.meta.get("rows"), "samples": int(pr.t.size),
                         "processing": pr.settings})
     Wb, T = np.vstack(Ws), np.concatenate(Ts)
     n = r.n_joints
+    kw = {"covariance": covariance, "segments": segments}
     if method == "ols":
-        fit = ols(Wb, T, n, base, nominal)
+        fit = ols(Wb, T, n, base, nominal, **kw)
     elif method == "wls":
-        fit = wls(Wb, T, n, base, nominal)
+        fit = wls(Wb, T, n, base, nominal, **kw)
     else:
-        fit = sdp(Wb, T, n, base, nominal, consistency=consistency, mass_upper_factor=mass_upper_factor)
-    m = {"data": sources, "residual_rms": fit.residual_rms.tolist()}
+        fit = sdp(Wb, T, n, base, nominal, consistency=consistency, mass_upper_factor=mass_upper_factor, **kw)
+    m = {"data": sources, "residual_rms": fit.residual_rms.tolist(),
+         "friction_sign": {"kind": sign, "velocity": v_sign}}
+    if "covariance" in fit.info:
+        m["covariance"] = fit.info["covariance"]
     if method == "sdp":
         m["consistency"] = consistency
         m["mass_upper_factor"] = mass_upper_factor
     m.update(meta or {})
     model = IdentifiedModel(robot_name=robot.name, robot_source=robot.source, standard=fit.pi_standard,
-                            base=fit.pi_b, base_set=base, drive_gains=K,
-                            friction_sign_velocity=friction_sign_velocity, std=fit.std,
+                            base=fit.pi_b, base_set=base, drive_gains=K, friction_sign=sign,
+                            friction_sign_velocity=v_sign, std=fit.std,
                             relative_std=fit.relative_std, method=method, meta=m)
     return model, fit
 
 
 __all__ = [
     "BaseParameters", "Fit", "IdentifiedModel", "ValidationResult", "check_excitation",
-    "check_time_steps", "compute_base_parameters", "identify", "lmi_min_eigenvalues", "lowpass",
-    "observation", "ols", "process", "process_log", "sdp", "validate", "wls",
+    "check_time_steps", "compute_base_parameters", "friction_sign_setting", "hac_covariance", "identify",
+    "lmi_min_eigenvalues", "lowpass", "observation", "ols", "process", "process_log", "sdp", "validate",
+    "with_friction_sign", "wls",
 ]

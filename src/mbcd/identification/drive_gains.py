@@ -57,7 +57,7 @@ import scipy.linalg
 from ..errors import FitError
 from ..model.parameters import PARAMETERS_PER_JOINT
 from .base_parameters import BaseParameters
-from .estimation import check_excitation, reduce_least_squares
+from .estimation import check_excitation, reduce_least_squares, with_friction_sign
 
 METHODS = ("ols", "tls", "constrained")
 #: relative standard deviation of a gain above which it is reported as poorly determined
@@ -72,7 +72,8 @@ class DriveGainResult:
     the last joint frame (m known), ``pi_b`` (r,) base parameters, ``residual_rms`` (A-scaled
     torque units, N*m), ``std`` (n,) N*m/A and ``relative_std`` (n,) of each gain (0 for a
     fixed gain), ``fixed`` (n,) bool, ``condition``: condition number of the column-scaled
-    eq. 10 matrix of the free unknowns."""
+    eq. 10 matrix of the free unknowns; ``friction_sign``, ``friction_sign_velocity`` (rad/s):
+    the Coulomb sign the regressor used."""
 
     gains: np.ndarray
     method: str
@@ -85,6 +86,8 @@ class DriveGainResult:
     condition: float = float("nan")
     payload_torque_rms: np.ndarray | None = None
     joint_residual_rms: np.ndarray | None = None
+    friction_sign: str = "smooth"
+    friction_sign_velocity: float = 0.0
 
     @property
     def payload_signal(self) -> np.ndarray:
@@ -134,6 +137,7 @@ class DriveGainResult:
                 "payload_signal": fin(self.payload_signal),
                 "warnings": self.warnings,
                 "condition": float(self.condition),
+                "friction_sign": self.friction_sign, "friction_sign_velocity": self.friction_sign_velocity,
                 "payload": self.payload.tolist(), "residual_rms": self.residual_rms}
 
 
@@ -295,8 +299,16 @@ def structured_tls(A_all, y_all, s_all, n_joints: int, gains0, fixed: dict | Non
 
 def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mass: float,
                          method: str = "ols", min_gain: float = 1e-3,
-                         fixed: dict | None = None) -> DriveGainResult:
+                         fixed: dict | None = None, *, friction_sign: str | None = None,
+                         friction_sign_velocity: float | None = None) -> DriveGainResult:
     """Drive gains K (N*m/A) by eq. 10 (see module docstring for ``method``).
+
+    The Coulomb term of the regressor uses ``friction_sign`` / ``friction_sign_velocity``,
+    resolved as in :func:`mbcd.identification.identify`
+    (:func:`mbcd.identification.estimation.friction_sign_setting`: default smooth
+    tanh(qd / 0.01 rad/s)), applied to a copy of ``robot`` (its own sign is not used, so a
+    URDF's exact sign does not silently enter; the exact sign biases the gains of joints
+    with large Coulomb friction that reverse slowly).
 
     ``fixed``: {joint index (0-based): K_j} gains known a priori (e.g. the reference gain
     K1 = 10 of the paper's Table 2); they are moved to the left side of eq. 10. The std of
@@ -312,6 +324,7 @@ def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mas
     for j, v in fixed.items():
         if not (0 <= int(j) < n and v > 0):
             raise ValueError(f"fixed gain {j}: {v}; expected a joint index 0..{n - 1} and K > 0")
+    robot, sign, v_sign = with_friction_sign(robot, friction_sign, friction_sign_velocity)
     A_all, y_all, s_all = drive_gain_system(robot, base, unloaded, loaded, load_mass)
     r = base.n_base
     kcols = A_all.shape[1] - n + np.arange(n)
@@ -370,4 +383,6 @@ def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mas
     return DriveGainResult(gains=K, method=method, payload=payload, pi_b=x[:r],
                            residual_rms=float(np.sqrt(np.mean(res ** 2))), std=std,
                            relative_std=rel, fixed=fixed_mask, payload_torque_rms=payload_rms,
-                           joint_residual_rms=joint_res, condition=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))
+                           joint_residual_rms=joint_res,
+                           condition=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
+                           friction_sign=sign, friction_sign_velocity=v_sign)
