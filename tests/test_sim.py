@@ -394,3 +394,20 @@ def test_cli_reports_the_protective_stop(tmp_path):
     r = CliRunner().invoke(app, args + ["--out", str(tmp_path / "b.csv")])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["protective_stop_time"] is None
+
+
+def test_plant_is_exactly_the_truth_model_step_by_step():
+    """MuJoCo's semi-implicit Euler step satisfies the truth's eq. 1 exactly with the step's
+    own acceleration: ID_truth(q_k, qd_k, (qd_k+1 - qd_k)/h) = tau_k to round-off. (With
+    viscous friction as MuJoCo's dof_damping, integrated implicitly, the plant had an extra
+    inertia h*fv: ~0.02 kg*m^2 on joints 1-2, a 5 % bias of J_4.)"""
+    from mbcd.sim import SensorConfig
+
+    vr = VirtualRobot(ur10e(), sensors=SensorConfig(velocity_noise=0.0, current_noise=0.0))
+    assert np.all(vr.truth.robot.parameters.viscous > 1.0)  # the friction whose integration matters
+    traj = vr.preset("ptp", 3.0, np.random.default_rng([3, 1]))
+    res = vr.run(traj, 3.0, rate=1.0 / vr.timestep, seed=3)
+    h = vr.timestep
+    qdd = np.diff(res.qd, axis=0) / h
+    pred = vr.truth.robot.inverse_dynamics(res.q[:-1], res.qd[:-1], qdd)
+    assert np.abs(pred - res.log.tau[:-1]).max() < 1e-9

@@ -4,8 +4,8 @@ The kinematic chain is read from the robot's URDF (``robot.source``): one MuJoCo
 moving joint, placed at the joint frame (= Pinocchio's joint frame = the URDF child link
 frame), with a hinge about the URDF axis. Links attached by fixed (or locked) joints are
 merged into their parent body. Mass, centre of mass and inertia come from the *true*
-standard parameters (eq. 3), J becomes ``dof_armature`` and fv ``dof_damping``; Coulomb
-friction and the offset fo are applied by the simulator as ``qfrc_applied`` (see
+standard parameters (eq. 3), J becomes ``dof_armature``; all friction (fv, fc, fo) is
+applied by the simulator as ``qfrc_applied`` (see
 :mod:`mbcd.sim.simulator`). Primitive URDF collision shapes (cylinder, box, sphere) become
 contact geoms; links with only meshes get capsules from the joint to the next joint.
 Self-collisions are off (robot geoms only collide with obstacles). The build is checked:
@@ -124,7 +124,10 @@ def build_spec(truth, *, timestep: float = 1e-3):
                 axis = [float(v) for v in (ax.get("xyz") if ax is not None else "1 0 0").split()]
                 pb = blocks[k]
                 b.add_joint(name=j.get("name"), type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
-                            armature=float(pb[10]), damping=float(pb[11]), limited=False)
+                            # no dof_damping: MuJoCo's Euler integrates it implicitly, which acts
+                            # as an extra inertia h*fv the truth does not have (the simulator
+                            # applies fv*qd explicitly with the rest of the friction)
+                            armature=float(pb[10]), damping=0.0, limited=False)
                 _set_inertial(b, pb[:10], j.get("name"))
                 bodies[k] = b
                 walk(child, b, np.eye(4), child)
@@ -171,7 +174,7 @@ def _set_inertial(body, block, joint):
 
 
 def check_model(model, truth, n_states: int = 5, seed: int = 0, tol: float = 1e-6) -> float:
-    """Max |difference| of M(q) and of the bias qfrc_bias - damping between MuJoCo and the
+    """Max |difference| of M(q) and of the bias qfrc_bias between MuJoCo and the
     true Robot at random states; raises ModelError above ``tol`` (relative to |M|)."""
     import mujoco
 

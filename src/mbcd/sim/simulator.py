@@ -5,9 +5,10 @@ Plant (per MuJoCo step, h = ``timestep``, default 1 ms)::
 
     M(q) qdd + C(q, qd) qd + g(q) = tau_m - F(qd) + tau_ext                      (eq. 1)
 
-with the true M, C, g (bodies + armature J), F(qd) = fv qd (``dof_damping``, integrated
-implicitly by MuJoCo's Euler) + fc tanh(qd/v_s) + fo (+ Stribeck, applied as
-``qfrc_applied``). Coulomb friction is applied as the smooth model of eq. 1 rather than
+with the true M, C, g (bodies + armature J), F(qd) = fv qd + fc tanh(qd/v_s) + fo
+(+ Stribeck), all applied explicitly as ``qfrc_applied`` (MuJoCo's ``dof_damping`` would be
+integrated implicitly by its Euler step, i.e. act as an extra inertia h*fv). Coulomb
+friction is applied as the smooth model of eq. 1 rather than
 MuJoCo's constraint-based ``frictionloss``: the latter holds the joint at rest with any
 torque up to fc (stiction), which the identification model F(qd) does not have, so the
 truth would no longer equal "the model with the true parameters". 1 ms resolves the
@@ -384,7 +385,7 @@ class VirtualRobot:
         lim = np.where(np.isfinite(self.nominal.effort_limit) & (self.nominal.effort_limit > 0),
                        self.nominal.effort_limit, np.inf)
         pt = self.truth.robot.parameters
-        fc, fo = pt.coulomb.copy(), pt.offset.copy()
+        fv, fc, fo = pt.viscous.copy(), pt.coulomb.copy(), pt.offset.copy()
         vs = self.truth.sign_velocity
         strib = self.truth.stribeck
         if strib is not None:
@@ -459,7 +460,7 @@ class VirtualRobot:
                     cmd = np.clip(cmd, -lim, lim)
                 integ = integ_new
             s = np.tanh(qd / vs) if vs > 0 else np.sign(qd)
-            fr = fc * s + fo
+            fr = fv * qd + fc * s + fo
             if strib is not None:
                 fr = fr + fs_extra * np.exp(-(qd / strib.v_st) ** 2) * s
             d.qfrc_applied[:] = cmd - fr
