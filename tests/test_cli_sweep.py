@@ -63,3 +63,32 @@ def test_sweep_on_a_dask_scheduler_address(tmp_path):
     assert p.returncode == 0, p.stderr
     _check(out, [(10.0, 2), (10.0, 3)])
     assert "best: T = 10 s" in p.stdout
+
+
+def test_excite_json_keys_csv_and_target(tmp_path):
+    """`mbcd excite` (the issue's contract): --json prints cond, logdet, seconds, limits_ok;
+    --csv writes t,q1..n,qd1..n,qdd1..n sampled from the same eq. 4 as the JSON; --target
+    stops the search once cond(W_b) is at or below it."""
+    import numpy as np
+
+    lim = tmp_path / "limits.json"
+    lim.write_text(json.dumps(LIM))
+    out, csv = tmp_path / "traj.json", tmp_path / "traj.csv"
+    p = _run("excite", "--limits", lim, "--harmonics", 3, "--period", 10, "--time-limit", 20, "--target", 400,
+             "--out", out, "--csv", csv, "--rate", 100, "--json")
+    assert p.returncode == 0, p.stderr
+    s = json.loads(p.stdout)
+    assert {"cond", "logdet", "seconds", "limits_ok"} <= set(s)
+    assert s["limits_ok"] is True and s["cond"] <= 400 and s["seconds"] < 20
+    traj = FourierTrajectory.from_json(out)
+    assert traj.limit_violations(ExcitationLimits(**LIM)) == []
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header == ["t"] + [f"{g}{j}" for g in ("q", "qd", "qdd") for j in range(1, 7)]
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    q, qd, qdd = traj.evaluate(data[:, 0])
+    np.testing.assert_allclose(data[:, 1:7], q, atol=1e-9)
+    np.testing.assert_allclose(data[:, 7:13], qd, atol=1e-9)
+    np.testing.assert_allclose(data[:, 13:19], qdd, atol=1e-9)
+    assert data[0, 0] == 0.0 and np.allclose(np.diff(data[:, 0]), 0.01)
+    again = _run("excite", "--limits", lim, "--harmonics", 3, "--period", 10, "--out", out)
+    assert again.returncode == 2 and "overwrite" in again.stderr

@@ -179,6 +179,9 @@ def register(app: typer.Typer) -> None:
 
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+        from ..io.atomic import check_writable
+
+        check_writable(dst, overwrite)  # fail before reading a long log, not after it
         K = parse_floats(drive_gains, name="--drive-gains")
         # A 1 kHz, 10 min log takes seconds to read and write: show that work is going on
         # (on stderr, so --json output stays clean).

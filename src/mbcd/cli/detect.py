@@ -85,7 +85,10 @@ def thresholds_cmd(
 
     from .common import err_console, print_json
 
+    from mbcd.io.atomic import check_writable
+
     try:
+        check_writable(out, overwrite)  # fail before the work, not after it
         if scheme not in _SCHEMES:
             raise InputError(f"--scheme is '{scheme}'; expected one of {', '.join(_SCHEMES)}")
         im = IdentifiedModel.from_json(model)

@@ -53,6 +53,9 @@ def register(app: typer.Typer) -> None:
         csv: Optional[Path] = typer.Option(None, "--csv", help="Also write a sampled CSV t,q..,qd..,qdd.."),
         rate: float = typer.Option(100.0, "--rate", help="Sampling rate of the CSV, Hz"),
         seed: int = typer.Option(0, "--seed"),
+        target: Optional[float] = typer.Option(None, "--target",
+                                               help="stop as soon as the criterion is at or below this value"),
+        max_starts: int = typer.Option(50, "--max-starts", help="random starts at most (within --time-limit)"),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files"),
         json_out: bool = typer.Option(False, "--json", help="Print machine-readable JSON on stdout"),
     ):
@@ -62,12 +65,18 @@ def register(app: typer.Typer) -> None:
         from ..identification.excitation import ExcitationLimits, optimize_excitation
         from ..robots import load_robot
 
+        from ..io.atomic import check_writable
+
+        for path in (out, csv):  # fail before a minute of optimisation, not after it
+            if path is not None:
+                check_writable(path, overwrite)
         r = load_robot(robot)
         lim = ExcitationLimits.from_json(limits)
         with Progress(console=err_console, transient=True, disable=json_out) as prog:
             task = prog.add_task("optimising", total=1.0)
             res = optimize_excitation(r, lim, harmonics, period, criterion=criterion, time_limit=time_limit,
-                                      seed=seed, progress=lambda f, b: prog.update(task, completed=f))
+                                      seed=seed, target=target, max_starts=max_starts,
+                                      progress=lambda f, b: prog.update(task, completed=f))
         res.trajectory.to_json(out, overwrite=overwrite)
         if csv is not None:
             res.trajectory.to_csv(csv, rate=rate, overwrite=overwrite)
@@ -149,6 +158,9 @@ def register(app: typer.Typer) -> None:
     ):
         """Identify the dynamic parameters (OLS, WLS or physically consistent SDP)."""
         from ..errors import InputError
+        from ..io.atomic import check_writable
+
+        check_writable(out, overwrite)  # fail before the work, not after it
         from ..identification import identify as run_identify
         from ..robots import load_robot
 

@@ -65,6 +65,9 @@ def simulate_cmd(
 
     console = Console(stderr=True)
     try:
+        from mbcd.io.atomic import check_writable
+
+        check_writable(out, overwrite)  # fail before the work, not after it
         if noise not in ("on", "off"):
             raise InputError(f"--noise {noise!r}; expected on or off")
         nominal = load_robot(robot)
