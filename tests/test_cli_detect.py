@@ -244,3 +244,41 @@ def test_kalman_thresholds_are_tuned_for_the_runs_sampling_time(sim_files, tmp_p
     bad = mbcd("detect", "--thresholds", out, "--data", d / "hit.csv", "--observer", "kalman",
                "--time-constant", 0.05, check=False)
     assert bad.returncode == 2 and "tuning" in bad.err
+
+
+def test_a_ros2_bag_and_an_rtde_csv_go_through_thresholds_and_detect(sim_files, thr_json, tmp_path):
+    """The issue-7 path for a user's own recordings: the simulated runs written as a ROS 2 bag
+    (effort = joint torque, joints in another order than the model's) and as a ur_rtde CSV
+    (currents only, tau = K i with the model's drive gains) give the same detection as the
+    project CSV."""
+    pytest.importorskip("rosbags", reason="rosbags is not installed (pip install rosbags)")
+    from test_io_realrobot import UR_JOINTS, write_bag, write_rtde
+
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.io import read_log
+
+    d = sim_files
+    # the model with the virtual robot's drive gains, so that K i of the RTDE file is the torque
+    im = IdentifiedModel.from_json(d / "model.json")
+    logs = {n: read_log(d / f"{n}.csv") for n in ("free1", "free2", "hit")}
+    im.drive_gains = np.asarray(logs["hit"].meta["drive_gains"], float)
+    im.to_json(tmp_path / "model_k.json")
+    order = [3, 0, 5, 1, 4, 2]
+    for n, log in logs.items():
+        stamps = 1_700_000_000 * 10**9 + np.round(log.t * 1e9).astype(np.int64)
+        write_bag(tmp_path / f"{n}_bag", stamps, [UR_JOINTS[k] for k in order],
+                  log.q[:, order], log.qd[:, order], log.tau[:, order])
+        cols = {"timestamp": 50.0 + log.t}
+        for g, arr in (("actual_q", log.q), ("actual_qd", log.qd), ("actual_current", log.tau / im.drive_gains)):
+            cols.update({f"{g}_{k}": arr[:, k] for k in range(6)})
+        write_rtde(tmp_path / f"{n}_rtde.csv", cols)
+    ref = json.loads(mbcd("detect", "--thresholds", thr_json, "--data", d / "hit.csv", "--json").stdout)
+    for kind, suffix in (("bag", "_bag"), ("rtde", "_rtde.csv")):
+        thr = tmp_path / f"thr_{kind}.json"
+        mbcd("thresholds", "--model", tmp_path / "model_k.json", "--observer", "momentum", "--gain", 30,
+             "--data", tmp_path / f"free1{suffix}", f"{tmp_path / f'free2{suffix}'}@1:4000", "--out", thr)
+        out = json.loads(mbcd("detect", "--thresholds", thr, "--data", tmp_path / f"hit{suffix}", "--json").stdout)
+        t0 = 50.0 if kind == "rtde" else 0.0  # detection times are in the log's own time base
+        assert out["detected"], kind
+        assert out["first_time"] - t0 == pytest.approx(ref["first_time"], abs=2.5 / RATE), kind
+        assert out["joints"].keys() == ref["joints"].keys()

@@ -43,14 +43,34 @@ def _motion(log):
     return log.qd, causal_acceleration(log.t, log.qd)
 
 
-def _read_runs(data: List[str], format: Optional[str], rows: Optional[str], drive_gains):
+def _read_runs(data: List[str], format: Optional[str], rows: Optional[str], model, topic: Optional[str] = None):
+    """Read each run (FILE or FILE@A:B) for ``model`` (an IdentifiedModel): a ROS 2 bag's joints
+    are mapped by name to the model's robot (``topic`` picks the JointState topic), and a log
+    that has motor currents but no joint torque (UR 31-column, ur_rtde) gets tau = K i with the
+    model's drive gains (eqs. 9-10). A log with its own tau keeps it."""
+    from mbcd.errors import InputError
     from mbcd.io import read_log, split_data_spec
 
+    names = None
     logs = []
     for spec in data:
         path, rng = split_data_spec(spec)
-        logs.append((str(path), read_log(path, format=format, rows=rng or rows, drive_gains=drive_gains)))
+        if names is None and (format == "rosbag" or _is_bag(path)):
+            names = model.robot().joint_names
+        log = read_log(path, format=format, rows=rng or rows, joint_names=names, topic=topic)
+        if log.tau is None and log.current is not None:
+            if model.drive_gains is None:
+                raise InputError("the run has motor currents but no joint torque, and the model has no drive "
+                                 "gains; expected a model identified with --drive-gains", file=path)
+            log = log.with_torque_from_current(model.drive_gains)
+        logs.append((str(path), log))
     return logs
+
+
+def _is_bag(path) -> bool:
+    from mbcd.io.rosbag import is_rosbag
+
+    return is_rosbag(path)
 
 
 def thresholds_cmd(
@@ -63,7 +83,8 @@ def thresholds_cmd(
     time_constant: Optional[float] = typer.Option(None, "--time-constant", help="smo/kalman time constant, s"),
     data: List[str] = typer.Option(..., "--data", help="collision-free runs, each FILE or FILE@A:B "
                                                        "(--data RUN1 RUN2 ... or --data RUN1 --data RUN2)"),
-    format: Optional[str] = typer.Option(None, "--format", help="log format (ur31, csv, parquet)"),
+    format: Optional[str] = typer.Option(None, "--format", help="log format (csv, parquet, ur31, rtde, rosbag)"),
+    topic: Optional[str] = typer.Option(None, "--topic", help="ROS 2 bag: the JointState topic (default: the only one)"),
     rows: Optional[str] = typer.Option(None, "--rows", help="A:B rows for every run without its own"),
     margin: float = typer.Option(0.1, "--margin", help="relative widening of the observed band"),
     scheme: str = typer.Option("static", "--scheme",
@@ -94,7 +115,7 @@ def thresholds_cmd(
         im = IdentifiedModel.from_json(model)
         robot = im.robot()
         # `--data RUN1 RUN2 ...`: the runs after the first arrive as extra arguments
-        logs = _read_runs([*data, *ctx.args], format, rows, im.drive_gains if format == "ur31" else None)
+        logs = _read_runs([*data, *ctx.args], format, rows, im, topic)
         tuning = _sampled_tuning(observer, _tuning(gain=gain, beta=beta, cutoff=cutoff,
                                                    time_constant=time_constant), logs)
         obs = make_observer(observer, robot, **tuning)
@@ -138,7 +159,8 @@ def detect_cmd(
     model: Optional[Path] = typer.Option(None, "--model",
                                          help="identified model (default: the one stored in THR.json)"),
     data: str = typer.Option(..., "--data", help="run to check: FILE or FILE@A:B"),
-    format: Optional[str] = typer.Option(None, "--format"),
+    format: Optional[str] = typer.Option(None, "--format", help="log format (csv, parquet, ur31, rtde, rosbag)"),
+    topic: Optional[str] = typer.Option(None, "--topic", help="ROS 2 bag: the JointState topic (default: the only one)"),
     observer: Optional[str] = typer.Option(None, "--observer",
                                            help="refuse unless THR.json was fitted on this observer"),
     gain: Optional[float] = typer.Option(None, "--gain", help="with --observer: expected momentum gain, 1/s"),
@@ -184,7 +206,7 @@ def detect_cmd(
             raise InputError("the thresholds name no observer; expected a file written by `mbcd thresholds`",
                              file=thresholds)
         obs = make_observer(thr.observer["kind"], im.robot(), **thr.observer["tuning"])
-        (path, log), = _read_runs([data], format, None, im.drive_gains if format == "ur31" else None)
+        (path, log), = _read_runs([data], format, None, im, topic)
         if log.n_joints != thr.n_joints:
             raise InputError(f"the run has {log.n_joints} joints; the thresholds are for {thr.n_joints}", file=path)
         tau_d = obs.run(log)

@@ -16,7 +16,8 @@ def observe_cmd(
     cutoff: Optional[float] = typer.Option(None, "--cutoff", help="fdyn cut-off, rad/s"),
     time_constant: Optional[float] = typer.Option(None, "--time-constant", help="smo/kalman time constant, s"),
     data: str = typer.Option(..., "--data", help="run: FILE or FILE@A:B"),
-    format: Optional[str] = typer.Option(None, "--format", help="log format (ur31, csv, parquet)"),
+    format: Optional[str] = typer.Option(None, "--format", help="log format (csv, parquet, ur31, rtde, rosbag)"),
+    topic: Optional[str] = typer.Option(None, "--topic", help="ROS 2 bag: the JointState topic (default: the only one)"),
     rows: Optional[str] = typer.Option(None, "--rows", help="A:B data rows (1-based, inclusive)"),
     out: Path = typer.Option(..., "--out", help="CSV to write: t, tau_d1..n (s, N*m)"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --out file"),
@@ -34,7 +35,7 @@ def observe_cmd(
     try:
         check_writable(out, overwrite)  # fail before the work, not after it
         im = IdentifiedModel.from_json(model)
-        (path, log), = _read_runs([data], format, rows, im.drive_gains if format == "ur31" else None)
+        (path, log), = _read_runs([data], format, rows, im, topic)
         tuning = _sampled_tuning(observer, _tuning(gain=gain, beta=beta, cutoff=cutoff,
                                                    time_constant=time_constant), [(path, log)])
         tau_d = make_observer(observer, im.robot(), **tuning).run(log)
