@@ -2,6 +2,7 @@
 CMake package (find_package(mbcd)) and run it on a log whose torque is exact."""
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -60,10 +61,6 @@ def test_cpp_example_builds_and_reproduces_inverse_dynamics(examples, tmp_path):
     assert bad.returncode == 2 and "missing.urdf" in bad.stderr
 
 
-def _write_keyed(path, rows):
-    path.write_text("".join(f"{k} {' '.join(repr(float(x)) for x in np.atleast_1d(v))}\n" for k, v in rows))
-
-
 def _events(stdout: str):
     ev = []
     for line in stdout.splitlines():
@@ -101,17 +98,30 @@ def test_cpp_collision_monitor_detects_a_push_and_nothing_on_a_free_run(examples
         write_log(log, path)
         return log, read_log(path)  # what the C++ program reads (CSV round trip)
 
-    # thresholds from two collision-free runs, with the observer the C++ program runs
+    # thresholds from two collision-free runs, with the observer the C++ program runs; the two
+    # text files the program reads come from `mbcd export-cpp` (model JSON + thresholds JSON)
+    from mbcd.detection import model_identity, observer_identity
+    from mbcd.identification import compute_base_parameters
+    from mbcd.identification.model import IdentifiedModel
+
+    pi = model.parameters.vector
+    im = IdentifiedModel("ur10e", None, pi, compute_base_parameters(model).to_base(pi),
+                         compute_base_parameters(model), friction_sign_velocity=model.friction_sign_velocity,
+                         method="truth")
+    im.to_json(tmp_path / "model.json")
     obs = make_observer("momentum", model, gain=30.0)
     fit = [run(s, 20.0)[1] for s in (301, 302)]
-    thr = StaticThresholds.fit([(obs.run(f), f.t) for f in fit], margin=0.1, min_duration=5)
-    thr_file = tmp_path / "thresholds.txt"
-    _write_keyed(thr_file, [("lower", thr.lower), ("upper", thr.upper), ("min_duration", 5)])
-    params = tmp_path / "params.txt"
-    blocks = model.parameters.vector.reshape(-1, 14)
-    params.write_text("# Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo\n"
-                      f"sign_velocity {model.friction_sign_velocity!r}\n"
-                      + "".join(" ".join(repr(float(x)) for x in b) + "\n" for b in blocks))
+    thr = StaticThresholds.fit([(obs.run(f), f.t) for f in fit], margin=0.1, min_duration=5,
+                               model=model_identity("ur10e", pi), observer=observer_identity("momentum", {"gain": 30.0}))
+    thr.to_json(tmp_path / "thr.json")
+    exp = subprocess.run([sys.executable, "-c", "from mbcd.cli import main; main()", "export-cpp", "--model",
+                          str(tmp_path / "model.json"), "--thresholds", str(tmp_path / "thr.json"), "--out-dir",
+                          str(tmp_path), "--json"], capture_output=True, text=True, timeout=120)
+    assert exp.returncode == 0, exp.stderr
+    info = json.loads(exp.stdout)
+    assert info["gain"] == 30.0 and "--gain 30" in info["command"]
+    thr_file, params = Path(info["thresholds"]), Path(info["params"])
+    assert "sign_velocity" in params.read_text() and "min_duration 5" in thr_file.read_text()
 
     def monitor(csv):
         p = subprocess.run([str(exe), str(nominal.source), str(thr_file), str(csv), "--params", str(params),

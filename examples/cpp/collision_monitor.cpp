@@ -19,9 +19,9 @@
 // PARAMS.txt (optional): the identified standard parameters of eq. 3, one joint per line,
 //   14 numbers "Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo" (kg m^2, kg m, kg,
 //   kg m^2, N*m*s/rad, N*m, N*m; inertia about the joint frame origin), plus an optional
-//   line "sign_velocity V" (rad/s, smooth friction sign tanh(qd/V); 0 = exact sign).
-//   It replaces every parameter of the URDF. (An optional Stribeck term of the identified
-//   model, "nonlinear_friction" in model.json, is not read: the linear eq. 1 friction only.)
+//   line "sign_velocity V" (rad/s, smooth friction sign tanh(qd/V); 0 = exact sign) or
+//   "dead_band V" (sign 0 for |qd| < V). It replaces every parameter of the URDF. (An optional
+//   Stribeck term of the identified model is not read: `mbcd export-cpp` refuses such a model.)
 // THRESHOLDS.txt: "lower l1 .. ln", "upper u1 .. un" (N*m) and optionally
 //   "min_duration K" (consecutive samples beyond a bound, default 1) — the static bounds
 //   fitted with `mbcd thresholds` / mbcd.detection.StaticThresholds for this observer.
@@ -29,13 +29,10 @@
 // '#' starts a comment in both text files. Exit code 2 with a message on bad input.
 //
 // Both files from the JSON that `mbcd identify` and `mbcd thresholds --observer momentum`
-// write (the thresholds must be fitted on the momentum observer with the same gain):
-//   python -c "import json; m = json.load(open('model.json')); s = m['standard'];
-//     print('sign_velocity', m['friction_sign_velocity']);
-//     [print(*s[14 * j:14 * j + 14]) for j in range(len(s) // 14)]" > params.txt
-//   python -c "import json; d = json.load(open('thr.json'));
-//     print('lower', *d['lower']); print('upper', *d['upper']);
-//     print('min_duration', d['min_duration'])" > thresholds.txt
+// write (the thresholds must be static and fitted on the momentum observer; the command
+// prints the --gain to use):
+//   mbcd export-cpp --model model.json --thresholds thr.json --out-dir DIR
+//     -> DIR/params.txt, DIR/thresholds.txt
 #include <mbcd/detection/threshold.hpp>
 #include <mbcd/model.hpp>
 #include <mbcd/observers/momentum.hpp>
@@ -150,6 +147,8 @@ int main(int argc, char** argv) {
                        std::to_string(n) + " joints = " + std::to_string(14 * n) + " (eq. 3)");
       model.set_standard_parameters(to_vector(pi));
       if (p.count("sign_velocity")) model.set_friction_sign_velocity(one(p, "sign_velocity", params_path, 1)[0]);
+      if (p.count("dead_band"))
+        model.set_friction_sign(mbcd::FrictionSign::dead_band, one(p, "dead_band", params_path, 1)[0]);
     }
     auto t_cfg = read_keyed(thr_path);
     mbcd::StaticThresholdConfig thr;

@@ -1,0 +1,77 @@
+"""Text files for the C++ control loop (mbcd.io.control_files, `mbcd export-cpp`)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mbcd.detection import StaticThresholds, TimeVaryingThresholds, model_identity, observer_identity
+from mbcd.errors import InputError
+from mbcd.identification import compute_base_parameters
+from mbcd.identification.model import IdentifiedModel
+from mbcd.io.control_files import write_parameter_file, write_threshold_file
+from mbcd.robots import ur10e
+
+
+def _numbers(path):
+    rows = {}
+    plain = []
+    for line in path.read_text().splitlines():
+        if not line or line.startswith("#"):
+            continue
+        head, *rest = line.split()
+        try:
+            plain.append([float(head), *map(float, rest)])
+        except ValueError:
+            rows[head] = [float(x) for x in rest]
+    return rows, np.array(plain)
+
+
+def test_parameter_and_threshold_files_round_trip_exactly(tmp_path):
+    pi = ur10e().parameters.vector
+    write_parameter_file(tmp_path / "p.txt", pi, friction_sign="dead_band", sign_velocity=2e-3)
+    keyed, blocks = _numbers(tmp_path / "p.txt")
+    assert keyed == {"dead_band": [2e-3]}
+    np.testing.assert_array_equal(blocks.reshape(-1), pi)  # repr: every digit survives
+    write_parameter_file(tmp_path / "e.txt", pi, friction_sign="exact", sign_velocity=0.01)
+    assert _numbers(tmp_path / "e.txt")[0] == {"sign_velocity": [0.0]}
+    lo, up = -np.arange(1.0, 7.0), np.arange(1.0, 7.0) / 3
+    write_threshold_file(tmp_path / "t.txt", lo, up, 5)
+    keyed, _ = _numbers(tmp_path / "t.txt")
+    assert keyed["lower"] == lo.tolist() and keyed["upper"] == up.tolist() and keyed["min_duration"] == [5]
+    with pytest.raises(InputError, match="exists"):
+        write_threshold_file(tmp_path / "t.txt", lo, up, 5)
+    with pytest.raises(InputError, match="14 finite values per joint"):
+        write_parameter_file(tmp_path / "bad.txt", pi[:-1])
+    with pytest.raises(InputError, match="lower < upper"):
+        write_threshold_file(tmp_path / "bad.txt", up, lo)
+
+
+def test_export_cpp_refuses_what_the_example_cannot_run(tmp_path):
+    r = ur10e()
+    pi = r.parameters.vector
+    b = compute_base_parameters(r)
+    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, method="nominal").to_json(tmp_path / "m.json")
+    rng = np.random.default_rng(0)
+    t = np.arange(2000) * 1e-3
+    runs = [(rng.normal(0, 0.3, (2000, 6)), t)]
+    ident = dict(model=model_identity("ur10e", pi), observer=observer_identity("ndob", {"beta": 30.0}))
+    StaticThresholds.fit(runs, **ident).to_json(tmp_path / "ndob.json")
+    qd = np.tile(np.sin(t)[:, None], 6)
+    tv = TimeVaryingThresholds.fit([dict(tau_d=runs[0][0], t=t, qd=qd, qdd=np.zeros_like(qd))],
+                                   model=ident["model"], observer=observer_identity("momentum", {"gain": 30.0}))
+    tv.to_json(tmp_path / "tv.json")
+
+    def run(thr):
+        return subprocess.run([sys.executable, "-c", "from mbcd.cli import main; main()", "export-cpp", "--model",
+                               str(tmp_path / "m.json"), "--thresholds", str(tmp_path / thr), "--out-dir",
+                               str(tmp_path)], capture_output=True, text=True)
+
+    p = run("ndob.json")
+    assert p.returncode == 2 and "'ndob' observer" in " ".join(p.stderr.split())
+    p = run("tv.json")
+    assert p.returncode == 2 and "static" in p.stderr
+    assert not (tmp_path / "params.txt").exists() and not (tmp_path / "thresholds.txt").exists()
