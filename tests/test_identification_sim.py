@@ -337,3 +337,15 @@ def test_seed_robustness(name):
           {k: [round(float(np.mean(c)), 2) for c in v] for k, v in cover.items()})
     assert 0.85 <= frac["hac"] <= 0.995, frac
     assert frac["white"] < frac["hac"] - 0.1, frac
+
+
+def test_sdp_is_optimal_on_a_plain_simulated_excitation_run():
+    """What a user gets from `mbcd simulate --preset excite --duration 30 --rate 200` then
+    `mbcd identify --method sdp`: Clarabel stopped at 'optimal_inaccurate' on this run when
+    the objective was the squared norm; as one second-order cone it is optimal and consistent."""
+    from mbcd.identification import identify
+
+    log = sim.simulate(ur10e(), preset="excite", duration=30.0, rate=200.0, seed=1).log
+    model, fit = identify(ur10e(), [log], method="sdp", drive_gains=np.asarray(log.meta["drive_gains"]))
+    assert fit.status == "optimal" and fit.info.get("solver_retry") is None
+    assert lmi_min_eigenvalues(model.standard, "full").min() >= -1e-8

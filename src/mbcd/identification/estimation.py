@@ -433,7 +433,7 @@ def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str
     ``dependent_weight * mean(diag(R^T R)) * ||pi_d - pi_d,nominal||^2`` (which picks, among
     equivalent standard vectors, the one closest to ``nominal``; it does not change the
     torques). Constraints per link: eq. 8 pseudo-inertia (``consistency='full'``) or eq. 7
-    (``'semi'``) >= ``lmi_margin`` * identity; J >= 0, fv >= 0, fc >= 0; with
+    (``'semi'``) >= ``lmi_margin`` * identity; J, fv, fc >= ``lmi_margin``; with
     ``mass_upper_factor`` f, 0 <= m_j <= f * m_j,nominal (kg). Raises :class:`FitError` with
     the solver status when it does not return ``optimal``. The std is the unconstrained
     least-squares covariance (``covariance``, see :func:`ols`) at the solution, an
@@ -474,7 +474,10 @@ def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str
     # poorly excited data; dividing by ||Q^T T||^2 instead makes its tolerances too coarse
     # (a wrong 'optimal' 100 sigma from the optimum on the virtual UR10e).
     s2 = max(float(T_w @ T_w - y @ y), 1e-12 * float(T_w @ T_w), 1e-300) / max(Wb.shape[0] - r, 1)
-    obj = (cp.sum_squares(R @ z - y) + scale_reg * cp.sum_squares(pd - pd_nom)) / s2
+    # minimise the norm, not its square: the same minimiser, but a single second-order cone
+    # instead of the squared form cvxpy expands, on which Clarabel stops at
+    # 'optimal_inaccurate' on plain simulated excitation runs (UR10e, 30 s at 200 Hz)
+    obj = cp.norm(cp.hstack([R @ z - y, np.sqrt(scale_reg) * (pd - pd_nom)]), 2) / np.sqrt(s2)
     basis = pseudo_inertia_basis() if consistency == "full" else _semi_basis()
     cons = []
     for j in range(n_joints):
@@ -482,7 +485,10 @@ def sdp(Wb, T, n_joints: int, base: BaseParameters, nominal, *, consistency: str
         Lmat = sum(pi[o + k] * basis[k] for k in range(10))
         dim = basis.shape[1]
         cons.append(0.5 * (Lmat + Lmat.T) >> lmi_margin * np.eye(dim))
-        cons += [pi[o + INDEX["J"]] >= 0, pi[o + INDEX["fv"]] >= 0, pi[o + INDEX["fc"]] >= 0]
+        # J, fv, fc >= lmi_margin rather than >= 0: the solver meets a bound only to its
+        # feasibility tolerance (~1e-8), and a J of -1e-8 kg*m^2 is still not physical
+        cons += [pi[o + INDEX["J"]] >= lmi_margin, pi[o + INDEX["fv"]] >= lmi_margin,
+                 pi[o + INDEX["fc"]] >= lmi_margin]
         if mass_upper_factor is not None:
             cons += [pi[o + INDEX["m"]] >= 0,
                      pi[o + INDEX["m"]] <= mass_upper_factor * nom[o + INDEX["m"]]]
