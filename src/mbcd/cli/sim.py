@@ -63,7 +63,7 @@ def simulate_cmd(
     from mbcd.robots import load_robot
     from mbcd.sim import Payload, SensorConfig, VirtualRobot, default_truth, parse_collision
 
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)
     try:
         from mbcd.io.atomic import check_writable
 
