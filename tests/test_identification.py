@@ -531,3 +531,16 @@ def test_dead_band_fit_predicts_real_holds_without_coulomb(ur10e_data):
     assert fc6 > 0.5
     assert worst["ex"][5] > worst["db"][5] + 0.5 * fc6
     assert np.all(worst["db"] <= 1.02 * worst["ex"])  # measured: equal within 1 % on joints 1-4
+
+
+def test_drive_gain_methods_that_disagree_are_flagged():
+    """OLS is biased towards 0 by the current noise inside eq. 10 (errors in variables) and its
+    own std does not show it: a joint whose OLS and TLS gains differ by > 5 % is flagged."""
+    from mbcd.identification.drive_gains import disagreement_warnings
+
+    res = {"ols": {"gains": [2.99, 10.50, 8.29, 9.05, 8.61, 9.89]},
+           "tls": {"gains": [9.71, 10.73, 8.46, 9.01, 9.51, 10.13]}}
+    w = disagreement_warnings(res)
+    assert [x.split(":")[0] for x in w] == ["joint 1", "joint 5"]
+    assert "--fix-gain 1=" in w[0] and "69%" in w[0]
+    assert disagreement_warnings({"ols": res["ols"]}) == []  # needs both methods

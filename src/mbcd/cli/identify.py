@@ -109,7 +109,8 @@ def register(app: typer.Typer) -> None:
         Warns (stderr; "warnings" in --json) about gains the payload does not determine."""
         from ..errors import InputError
         from ..identification import compute_base_parameters, process
-        from ..identification.drive_gains import METHODS, estimate_drive_gains, parse_fixed_gains
+        from ..identification.drive_gains import (METHODS, disagreement_warnings, estimate_drive_gains,
+                                                  parse_fixed_gains)
         from ..robots import load_robot
 
         r = load_robot(robot)
@@ -128,6 +129,9 @@ def register(app: typer.Typer) -> None:
         results = {m: estimate_drive_gains(r, base, runs[0], runs[1], load_mass, method=m, fixed=fixed,
                                            friction_sign=sign[0], friction_sign_velocity=sign[1]).summary()
                    for m in methods}
+        for w in disagreement_warnings(results):  # concerns both methods: in each one's --json warnings
+            for m in ("ols", "tls"):
+                results[m]["warnings"].append(w)
         warnings = list(dict.fromkeys(w for d in results.values() for w in d["warnings"]))
         for w in warnings:
             err_console.print(f"warning: {w}")

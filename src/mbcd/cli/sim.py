@@ -49,6 +49,10 @@ def simulate_cmd(
                                         help="hard:t=..,link=.. | push:t=..,link=..,force=.."),
     noise: str = typer.Option("on", "--noise", help="on | off"),
     payload: Optional[float] = typer.Option(None, "--payload", help="flange payload mass, kg"),
+    payload_com: Optional[str] = typer.Option(None, "--payload-com",
+                                              help="payload centre of mass x,y,z in the last joint's frame, m "
+                                                   "(default on the flange axis: then it loads no joint-6 torque, "
+                                                   "and drive gains need an off-axis load)"),
     seed: int = typer.Option(0, "--seed"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing output"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON summary on stdout"),
@@ -71,7 +75,12 @@ def simulate_cmd(
         if noise not in ("on", "off"):
             raise InputError(f"--noise {noise!r}; expected on or off")
         nominal = load_robot(robot)
-        truth = default_truth(nominal, payload=None if payload is None else Payload(mass=payload))
+        from .common import parse_floats
+
+        if payload_com is not None and payload is None:
+            raise InputError("--payload-com without --payload; expected the payload mass too (kg)")
+        com = (0.0, 0.0, 0.0) if payload_com is None else tuple(parse_floats(payload_com, 3, "--payload-com"))
+        truth = default_truth(nominal, payload=None if payload is None else Payload(mass=payload, com=com))
         vr = VirtualRobot(nominal, truth,
                           sensors=SensorConfig() if noise == "on" else SensorConfig.off())
         if trajectory is not None:

@@ -386,3 +386,27 @@ def estimate_drive_gains(robot, base: BaseParameters, unloaded, loaded, load_mas
                            joint_residual_rms=joint_res,
                            condition=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
                            friction_sign=sign, friction_sign_velocity=v_sign)
+
+
+#: relative difference between the OLS and TLS gain of a joint above which both are in doubt
+METHOD_DISAGREEMENT = 0.05
+
+
+def disagreement_warnings(results: dict, tol: float = METHOD_DISAGREEMENT) -> list[str]:
+    """Warnings for joints whose OLS and TLS gains (eqs. 9-10) differ by more than ``tol``
+    (relative to TLS). OLS is pulled towards 0 by the current noise inside eq. 10's matrix
+    (errors in variables) and its std does not show it: a large gap means the payload barely
+    loads that joint, whatever each method's own std says. ``results``: method -> result with
+    ``gains`` (an :class:`DriveGainResult` or its ``summary()`` dict)."""
+    def gains(r):
+        return np.asarray(r["gains"] if isinstance(r, dict) else r.gains, float)
+
+    if "ols" not in results or "tls" not in results:
+        return []
+    k_ols, k_tls = gains(results["ols"]), gains(results["tls"])
+    out = []
+    for j in np.flatnonzero(np.abs(k_ols - k_tls) > tol * np.abs(k_tls)):
+        out.append(f"joint {j + 1}: OLS and TLS drive gains disagree ({k_ols[j]:.4g} vs {k_tls[j]:.4g} N*m/A, "
+                   f"{abs(k_ols[j] / k_tls[j] - 1):.0%} apart; expected within {tol:.0%}): the payload loads this "
+                   f"joint too little for either; prefer TLS, or fix the gain (--fix-gain {j + 1}=VALUE)")
+    return out
