@@ -384,12 +384,7 @@ class VirtualRobot:
         kp, kd, ki = self.gains(q_ref_all[0])
         lim = np.where(np.isfinite(self.nominal.effort_limit) & (self.nominal.effort_limit > 0),
                        self.nominal.effort_limit, np.inf)
-        pt = self.truth.robot.parameters
-        fv, fc, fo = pt.viscous.copy(), pt.coulomb.copy(), pt.offset.copy()
-        vs = self.truth.sign_velocity
-        strib = self.truth.stribeck
-        if strib is not None:
-            fs_extra = np.asarray(strib.fs, float) - fc
+        true_friction = self.truth.friction  # fv qd + fc tanh(qd/v_s) + fo (+ Stribeck), in the core
         K_drive = self.truth.drive_gains
         dt_c = ce * h
         fe_lim = self._following_error_limit()
@@ -459,11 +454,7 @@ class VirtualRobot:
                             cmd = ff_j + kp * e + kd * (qd_r - qdm) + ki * integ_new
                     cmd = np.clip(cmd, -lim, lim)
                 integ = integ_new
-            s = np.tanh(qd / vs) if vs > 0 else np.sign(qd)
-            fr = fv * qd + fc * s + fo
-            if strib is not None:
-                fr = fr + fs_extra * np.exp(-(qd / strib.v_st) ** 2) * s
-            d.qfrc_applied[:] = cmd - fr
+            d.qfrc_applied[:] = cmd - true_friction(qd)
             F_tot = np.zeros(3)
             ext = None
             logging = k % le == 0

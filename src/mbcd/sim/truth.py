@@ -25,6 +25,7 @@ optional Stribeck term ``(fs - fc)*exp(-(qd/v_st)^2)*tanh(qd/v_s)``.
 from __future__ import annotations
 
 import functools
+from functools import cached_property
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -127,16 +128,19 @@ class TruthModel:
     payload: Payload | None = None
     info: dict = field(default_factory=dict)
 
-    def friction(self, qd: np.ndarray) -> np.ndarray:
-        """True friction torque F(qd), N*m (eq. 1 F plus the optional Stribeck term)."""
-        p = self.robot.parameters
-        vs = self.sign_velocity
-        s = np.tanh(qd / vs) if vs > 0 else np.sign(qd)
-        f = p.viscous * qd + p.coulomb * s + p.offset
+    @cached_property
+    def _friction_robot(self) -> Robot:
+        # the core's one friction model (mbcd::friction) with the truth's sign and Stribeck terms
+        r = self.robot.copy()
+        r.set_friction_sign("smooth", self.sign_velocity)  # v_s = 0: the exact sign
         if self.stribeck is not None:
-            fs = np.asarray(self.stribeck.fs, float)
-            f = f + (fs - p.coulomb) * np.exp(-(qd / self.stribeck.v_st) ** 2) * s
-        return f
+            r.set_friction_stribeck(np.asarray(self.stribeck.fs, float), self.stribeck.v_st)
+        return r
+
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        """True friction torque F(qd), N*m for qd (n,) or (N, n) rad/s: eq. 1's F with
+        tanh(qd / sign_velocity) plus the optional Stribeck term, evaluated by the C++ core."""
+        return self._friction_robot.friction(qd)
 
     def summary(self) -> dict:
         """JSON-able description for Log.meta['truth']."""
