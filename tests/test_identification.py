@@ -544,3 +544,22 @@ def test_drive_gain_methods_that_disagree_are_flagged():
     assert [x.split(":")[0] for x in w] == ["joint 1", "joint 5"]
     assert "--fix-gain 1=" in w[0] and "69%" in w[0]
     assert disagreement_warnings({"ols": res["ols"]}) == []  # needs both methods
+
+
+def test_trim_by_rows_and_by_time():
+    from mbcd.identification.processing import trim
+
+    t = np.arange(10) * 0.1
+    x = np.arange(20.0).reshape(10, 2)
+    tt, xx, none = trim(t, x, None, rows=(3, 5))
+    np.testing.assert_array_equal(tt, t[2:5])
+    np.testing.assert_array_equal(xx, x[2:5])
+    assert none is None
+    tt, xx = trim(t, x, time=(0.25, 0.65))
+    np.testing.assert_allclose(tt, [0.3, 0.4, 0.5, 0.6])
+    with pytest.raises(InputError, match="rows 0:3 outside 1:10"):
+        trim(t, x, rows=(0, 3))
+    with pytest.raises(InputError, match="no samples between"):
+        trim(t, x, time=(2.0, 3.0))
+    with pytest.raises(ValueError, match="not both"):
+        trim(t, x, rows=(1, 2), time=(0, 1))

@@ -514,3 +514,20 @@ def test_every_tuning_reports_the_time_constant_it_prescribes(robot):
     # a Kalman filter configured by hand: the slowest pole of its steady-state filter
     k = O.KalmanDisturbanceObserver(robot, **O.kalman_tuning(robot, 0.05))
     assert np.max(k.time_constant) == pytest.approx(0.05, rel=0.05)
+
+
+def test_unmodelled_torque_intensity_is_the_white_noise_psd(robot):
+    """q_p from a jointwise run (section 3.3.2): a log whose torque is the exact inverse
+    dynamics plus white noise of std sigma at dt gives q_p = sigma^2 dt for that joint."""
+    from types import SimpleNamespace
+
+    dt, sigma = 1e-3, 0.3
+    t = np.arange(20000) * dt
+    w = np.array([0.7, 0.0, 0.0, 0.0, 0.0, 0.0])[: robot.n_joints]
+    q = 0.5 * np.sin(np.outer(t, w))
+    qd = 0.5 * np.cos(np.outer(t, w)) * w
+    qdd = np.gradient(qd, t, axis=0)  # the same differentiation the helper uses: no model error
+    rng = np.random.default_rng(4)
+    tau = robot.inverse_dynamics(q, qd, qdd) + sigma * rng.standard_normal(q.shape)
+    q_p = O.unmodelled_torque_intensity(robot, SimpleNamespace(t=t, q=q, qd=qd, tau=tau), 0)
+    assert q_p == pytest.approx(sigma**2 * dt, rel=0.03)
