@@ -106,14 +106,6 @@ def make_obs(name: str, model_robot, dt: float):
     return make_observer(kind, model_robot, **tuning)
 
 
-def settling_time(name: str) -> float:
-    """5 time constants of the observer (s)."""
-    kind, tuning = OBSERVERS[name]
-    rate = tuning.get("gain") or tuning.get("beta") or tuning.get("cutoff")
-    tau = tuning.get("time_constant") or 1.0 / rate
-    return 5.0 * tau
-
-
 def decimate(log: Log, k: int) -> Log:
     """Every k-th sample of a log (what a k-times slower logger records)."""
     kw = {f.name: (None if getattr(log, f.name) is None else getattr(log, f.name)[::k].copy())
@@ -337,12 +329,14 @@ class Detector:
         min_duration = MIN_DURATION if min_duration is None else min_duration
         self.margin, self.min_duration = margin, min_duration
         self.dt = float(np.median(np.diff(fit[0].t)))
+        # 5 time constants of each observer's tuning, s (DisturbanceObserver.settling_time)
+        self.settling = {o: make_obs(o, sc.model_robot, self.dt).settling_time for o in self.obs_names}
         est = {o: [self._est(o, lg) for lg in fit] for o in self.obs_names}
         kw = dict(margin=margin, min_duration=min_duration)
         self.channels = []
         for o in self.obs_names:
             runs = [Run(e, lg.t, qd=lg.qd, qdd=causal_acceleration(lg.t, lg.qd)) for e, lg in zip(est[o], fit)]
-            st = settling_time(o)
+            st = self.settling[o]
             if self.type in ("static", "multi"):
                 self.channels.append((o, StaticThresholds.fit(runs, settling_time=st, **kw)))
             elif self.type == "bandpass":
@@ -372,7 +366,7 @@ def grace(detector: Detector) -> float:
     """s after a contact ends during which an event still belongs to it: the slowest observer
     of the scheme needs ~5 time constants to decay after a long, large contact (e.g. NDOB
     beta = 5: 1 s), and 0.3 s at least for a short impact."""
-    return max(0.3, max(settling_time(o) for o in detector.obs_names))
+    return max(0.3, max(detector.settling.values()))
 
 
 def evaluate(detector: Detector, logs, est_cache=None, truth=None) -> dict:

@@ -305,10 +305,6 @@ def main(argv=None) -> dict:
     return payload
 
 
-def _fmt_bounds(lo, up) -> str:
-    return " ".join(f"[{a:+.2f}, {b:+.2f}]" for a, b in zip(lo, up))
-
-
 def print_tables(p: dict) -> None:
     test_min = sum(p["segments"][n]["seconds"] for n in p["test_runs"]) / 60
     print(f"Held-out collision-free runs: {', '.join(p['test_runs'])} ({test_min:.1f} min); "

@@ -224,3 +224,16 @@ def test_detectable_force_simple_map():
                          directions=np.array([[1, 0, 0], [0, -1, 0], [1, 1, 0], [0, 0, 1]]))
     np.testing.assert_allclose(r["force"][:3], [3.0, 2.0, 2 * np.sqrt(2)], rtol=1e-12)
     assert np.isinf(r["force"][3])
+
+
+def test_every_fit_refuses_a_negative_margin():
+    rng = np.random.default_rng(0)
+    t = np.arange(500) * 1e-3
+    tau_d = rng.normal(0, 0.3, (500, 2))
+    qd = np.tile(np.sin(t)[:, None], 2)
+    run = dict(tau_d=tau_d, t=t, qd=qd, qdd=np.zeros_like(qd))
+    for fit in (lambda m: StaticThresholds.fit([(tau_d, t)], margin=m),
+                lambda m: TimeVaryingThresholds.fit([run], margin=m),
+                lambda m: TimeVaryingThresholds.fit_friction_aware([run], [1.0, 1.0], margin=m)):
+        with pytest.raises(InputError, match="margin -0.5"):
+            fit(-0.5)

@@ -262,3 +262,15 @@ def test_ur10e_n12_t30_beats_the_authors_solution_by_30_percent(ur10e_data):
     assert res.limits_ok and res.trajectory.limit_violations(lim, rate=4000.0) == []
     assert res.cond <= 0.7 * c_theirs
     assert res.cond == pytest.approx(criteria(observation_matrix(r, base, res.trajectory))["cond"], rel=1e-12)
+
+
+def test_the_search_leaves_the_robots_own_friction_sign_alone():
+    """The search smooths sgn(qd) (tanh, search_sign_velocity) and reports cond with the
+    robot's own sign; afterwards the robot has its own sign again, dead-band or per joint."""
+    for kind, v in (("dead_band", 2e-3), ("smooth", [0.01] * 5 + [0.05])):
+        r = ur10e()
+        r.set_friction_sign(kind, v)
+        res = optimize_excitation(r, ExcitationLimits(**LIM), 2, 6.0, time_limit=1.0, max_starts=1)
+        assert r.friction_sign == kind
+        np.testing.assert_array_equal(r.friction_sign_velocities, np.broadcast_to(v, (6,)))
+        assert res.limits_ok

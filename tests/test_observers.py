@@ -531,3 +531,9 @@ def test_unmodelled_torque_intensity_is_the_white_noise_psd(robot):
     tau = robot.inverse_dynamics(q, qd, qdd) + sigma * rng.standard_normal(q.shape)
     q_p = O.unmodelled_torque_intensity(robot, SimpleNamespace(t=t, q=q, qd=qd, tau=tau), 0)
     assert q_p == pytest.approx(sigma**2 * dt, rel=0.03)
+
+
+def test_ndob_given_only_y_sets_no_time_constant(robot):
+    Y = O.ndob_gain_analytic(25.0, O.inertia_bounds(robot, samples=200), robot.n_joints)
+    assert O.NonlinearDisturbanceObserver(robot, y=Y).time_constant is None
+    assert O.NonlinearDisturbanceObserver(robot).beta == 20.0  # the default tuning

@@ -370,16 +370,14 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
         free_est = [obs.run(log) for log in free]
         # Table 3: mean time per estimate over all collision-free samples (C++ loop of step())
         per = (time.perf_counter() - t0) / sum(log.n_samples for log in free) * 1e6
-        settle = getattr(obs, "time_constant", None)
-        settle = None if settle is None else float(5 * np.max(settle))
+        settle = obs.settling_time  # 5 time constants of its tuning, s
         thr = StaticThresholds.fit([(e, log.t) for e, log in zip(free_est, free)], margin=cfg.margin,
                                    settling_time=settle, min_duration=cfg.min_duration)
         thresholds[name] = thr
         estimates[name] = {"heldout": obs.run(heldout), **{r: obs.run(log) for r, log in runs.items()}}
         # after a contact ends, an observer's estimate decays with its own time constant: events
         # within 5 time constants (at least GRACE_S) of the end belong to that contact
-        tc = _time_constant(obs, kind, tuning)
-        grace[name] = max(GRACE_S, 0.0 if tc is None else 5 * tc)
+        grace[name] = max(GRACE_S, settle or 0.0)
         obs_summary[name] = {"kind": kind, "tuning": tuning, "us_per_sample": per, "grace_s": grace[name],
                              "paper_ms": PAPER_TABLE3_MS.get(kind),
                              "max_abs_collision_free": np.max([np.abs(e).max(0) for e in free_est], 0).tolist(),
@@ -458,22 +456,6 @@ def _observers_and_detection(cfg, model_robot, nominal, truth, summary, figures,
             "bounds": {m: (thresholds[m].lower, thresholds[m].upper) for m in MULTI},
             "events": {m: [e for e in events[(rname, m)] if t_on - 1.0 <= e[0] <= t_end] for m in MULTI}}
     tick("detection", 1.0)
-
-
-def _time_constant(obs, kind, tuning):
-    """Slowest time constant of an observer's estimate, s: its own attribute (momentum: 1/L),
-    else from the tuning (NDOB: 1/beta, beta its minimum convergence rate of eq. 21; fdyn:
-    1/cutoff; Kalman: its time constant); None when unknown."""
-    tc = getattr(obs, "time_constant", None)
-    if tc is not None:
-        return float(np.max(tc))
-    if kind == "ndob" and "beta" in tuning:
-        return 1.0 / float(tuning["beta"])
-    if kind == "fdyn" and "cutoff" in tuning:
-        return 1.0 / float(tuning["cutoff"])
-    if kind == "kalman" and "time_constant" in tuning:
-        return float(tuning["time_constant"])
-    return None
 
 
 def truth_rms(log, truth) -> np.ndarray:

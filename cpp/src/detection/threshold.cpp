@@ -105,7 +105,8 @@ void TimeVaryingThresholdConfig::bounds(const ConstVectorRef& qd, const ConstVec
   for (int i = 0; i < nv(); ++i) {
     const double v = std::abs(qd[i]);
     const double a = std::abs(qdd[i]);
-    const double r = std::exp(-v / reversal_velocity);
+    // the reversal term only where it has a coefficient (static bounds as a channel have none)
+    const double r = (upper_reversal.size() || lower_reversal.size()) ? std::exp(-v / reversal_velocity) : 0.0;
     upper[i] = upper0[i] + coef(upper_qd, i) * v + coef(upper_qdd, i) * a + coef(upper_reversal, i) * r;
     lower[i] = lower0[i] - (coef(lower_qd, i) * v + coef(lower_qdd, i) * a + coef(lower_reversal, i) * r);
   }

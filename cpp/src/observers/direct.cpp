@@ -16,7 +16,7 @@ DirectObserver::DirectObserver(const Model& model, Config config) : Observer(mod
       throw std::invalid_argument("DirectObserver: cutoff[" + std::to_string(i) + "] must be a finite value > 0 (rad/s)");
     }
   }
-  for (Vector* v : {&k1_, &k2_, &qd_prev_, &raw_prev_, &qdd_f_, &id_}) *v = Vector::Zero(n_);
+  for (Vector* v : {&k1_, &k2_, &qd_prev_, &raw_prev_, &qdd_f_}) *v = Vector::Zero(n_);
 }
 
 void DirectObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
@@ -39,8 +39,8 @@ void DirectObserver::update(const ConstVectorRef& q, const ConstVectorRef& qd, c
     raw_prev_[i] = raw;
   }
   qd_prev_ = qd;
-  inverse_dynamics(model_, data_, q, qd, qdd_f_, id_);
-  tau_d_ = id_ - tau;
+  inverse_dynamics(model_, data_, q, qd, qdd_f_, tau_d_);
+  tau_d_ -= tau;
 }
 
 }  // namespace mbcd

@@ -28,7 +28,7 @@ FilteredDynamicsObserver::FilteredDynamicsObserver(const Model& model, Config co
   band_ = cfg_.lower_cutoff.size() > 0;
   if (band_) check_positive(cfg_.lower_cutoff, n_, "lower_cutoff");
   set_coriolis(cfg_.coriolis, cfg_.fd_step);
-  for (Vector* v : {&k1_, &k2_, &omega_, &hk1_, &hk2_, &y1_, &x1_, &y2_, &x2_, &hy_, &hx_, &x_}) {
+  for (Vector* v : {&k1_, &k2_, &omega_, &hk1_, &hk2_, &y1_, &x1_, &y2_, &x2_, &hy_, &hx_}) {
     *v = Vector::Zero(n_);
   }
 }
@@ -50,15 +50,14 @@ void FilteredDynamicsObserver::coefficients(double dt) noexcept {
 
 void FilteredDynamicsObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                      const ConstVectorRef& tau) noexcept {
-  momentum_input(q, qd, tau, in_);
-  x_ = -in_.u;  // input of F in eq. 35: F + g - C^T qd - tau
+  momentum_input(q, qd, tau, in_);  // -in_.u is the input of F in eq. 35: F + g - C^T qd - tau
 }
 
 void FilteredDynamicsObserver::initialize(const ConstVectorRef& q, const ConstVectorRef& qd,
                                           const ConstVectorRef& tau) noexcept {
   drive(q, qd, tau);
   coef_dt_ = -1.0;
-  x1_ = x_;
+  x1_ = -in_.u;
   y1_.setZero();
   x2_ = in_.p;
   // The realised cut-off W depends on dt (prewarping), unknown at the first call:
@@ -76,9 +75,10 @@ void FilteredDynamicsObserver::update(const ConstVectorRef& q, const ConstVector
   for (int i = 0; i < n_; ++i) {
     const double W = omega_[i];
     if (first_) y2_[i] *= W;
-    y1_[i] = k1_[i] * y1_[i] + k2_[i] * (x_[i] + x1_[i]);
+    const double x = -in_.u[i];
+    y1_[i] = k1_[i] * y1_[i] + k2_[i] * (x + x1_[i]);
     y2_[i] = k1_[i] * y2_[i] - W * k2_[i] * (in_.p[i] + x2_[i]);
-    x1_[i] = x_[i];
+    x1_[i] = x;
     x2_[i] = in_.p[i];
     double r = y1_[i] + y2_[i] + W * in_.p[i];
     if (band_) {

@@ -116,7 +116,8 @@ KalmanDisturbanceObserver::KalmanDisturbanceObserver(const Model& model, Config 
 
 void KalmanDisturbanceObserver::drive(const ConstVectorRef& q, const ConstVectorRef& qd,
                                       const ConstVectorRef& tau) noexcept {
-  mass_matrix(model_, data_, q, M_);  // needed anyway for R_p = M R_qd M^T
+  // M only enters R_p = M R_qd M^T of the Kalman gain; a fixed (pole-placed) gain needs no CRBA
+  if (!fixed_) mass_matrix(model_, data_, q, M_);
   momentum_input(q, qd, tau, in_);
 }
 

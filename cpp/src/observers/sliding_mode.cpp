@@ -58,8 +58,8 @@ void SlidingModeObserver::update(const ConstVectorRef& q, const ConstVectorRef& 
   const int m = std::max(1, static_cast<int>(std::ceil(dt / cfg_.max_substep - 1e-9)));
   const double h = dt / m;
   const double k = cfg_.tanh_slope;
-  p_prev_ = in_.p;
-  u_prev_ = in_.u;
+  p_prev_.swap(in_.p);  // momentum_input rewrites in_ completely: swap instead of copying
+  u_prev_.swap(in_.u);
   momentum_input(q, qd, tau, in_);
   for (int i = 0; i < n_; ++i) {
     double ph = p_hat_[i], sg = sigma_[i];

@@ -226,7 +226,6 @@ void bind_detection(nb::module_& m) {
              Eigen::MatrixXd V = mbcd::py::rows(qd, n, "qd"), A = mbcd::py::rows(qdd, n, "qdd");
              auto T = times(t, qd.shape(0));
              std::vector<mbcd::DetectionEvent> ev;
-             Eigen::VectorXd ct;
              {
                nb::gil_scoped_release release;
                ev = mbcd::run_detector(d, X, V, A, T, rearm);

@@ -23,7 +23,11 @@ def _sampled_tuning(observer: str, tuning: dict, logs) -> dict:
     rate (more than 5 % off) are refused: one tuning cannot serve both."""
     from mbcd.errors import InputError
 
-    if observer not in ("kalman", "smo") or "time_constant" not in tuning:
+    # exactly when make_observer designs the gains itself (smo: unless T1/S1 are given; kalman:
+    # from a time constant)
+    tuned = (observer == "smo" and not {"t1", "s1"} & tuning.keys()) or (
+        observer == "kalman" and "time_constant" in tuning)
+    if not tuned:
         return tuning
     (path0, log0), *rest = logs
     for path, log in rest:

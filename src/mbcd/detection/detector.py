@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._checks import first_non_increasing
 from ..errors import InputError
 
 
@@ -109,8 +110,8 @@ def causal_acceleration(t, qd) -> np.ndarray:
     qd = np.atleast_2d(np.asarray(qd, float))
     out = np.zeros_like(qd)
     dt = np.diff(t)
-    if np.any(dt <= 0):
-        k = int(np.flatnonzero(dt <= 0)[0]) + 1
+    k = first_non_increasing(t)
+    if k is not None:
         raise InputError(f"time {t[k]!r} s is not after the previous sample; expected increasing time",
                          row=k + 1, column="t")
     out[1:] = np.diff(qd, axis=0) / dt[:, None]
@@ -140,14 +141,14 @@ def detect_multi(channels, t, *, qd=None, qdd=None, rearm: bool = False) -> Dete
         qd = np.zeros((t.size, n))
     if qdd is None:
         qdd = np.zeros((t.size, n))
+    qd, qdd = np.ascontiguousarray(qd, dtype=float), np.ascontiguousarray(qdd, dtype=float)
     det = _core.MultiDetector(cores)
-    events = det.run(xs, np.ascontiguousarray(qd, dtype=float), np.ascontiguousarray(qdd, dtype=float), t, rearm)
+    events = det.run(xs, qd, qdd, t, rearm)
     res = DetectionResult.from_core(events, t, n)
-    # when did each channel fire during the first event (independent per-channel runs)
-    ct = np.full(len(cores), np.nan)
-    for k, (c, x) in enumerate(zip(cores, xs)):
-        ev = c.run(x, np.ascontiguousarray(qd, dtype=float), np.ascontiguousarray(qdd, dtype=float), t, False)
-        if ev:
-            ct[k] = ev[0]["time"]
-    res.channel_times = ct
+    # when each channel first fired: the multi-detector records it, since every channel keeps
+    # stepping after the fused event; a rearmed run has reset it, so read it off one plain run
+    if rearm:
+        det = _core.MultiDetector(cores)
+        det.run(xs, qd, qdd, t, False)
+    res.channel_times = np.array([det.channel_time(k) for k in range(len(cores))])
     return res

@@ -145,7 +145,11 @@ def _as_runs(runs, t=None) -> list[Run]:
     return out
 
 
-def _check_runs(runs: list[Run], settling_time: float | None, n: int | None = None) -> int:
+def _check_runs(runs: list[Run], settling_time: float | None, margin: float, n: int | None = None) -> int:
+    """Checks every fit shares: the margin, and runs of one joint count, >= 2 samples, longer
+    than the observer's settling time (s). Returns the joint count."""
+    if not (margin >= 0 and math.isfinite(margin)):
+        raise InputError(f"margin {margin!r} is not a finite number >= 0; expected e.g. 0.1 for 10 %")
     n = n or runs[0].tau_d.shape[1]
     for r in runs:
         if r.tau_d.shape[1] != n:
@@ -301,10 +305,8 @@ class StaticThresholds(_Base):
         bounds (:func:`model_identity`, :func:`observer_identity`). ``filter``: the pre-filter
         already applied to these tau_d (stored so detection applies it too).
         """
-        if not (margin >= 0 and math.isfinite(margin)):
-            raise InputError(f"margin {margin!r} is not a finite number >= 0; expected e.g. 0.1 for 10 %")
         rs = _as_runs(runs, t)
-        n = _check_runs(rs, settling_time)
+        n = _check_runs(rs, settling_time, margin)
         lo = np.min([r.tau_d.min(axis=0) for r in rs], axis=0)
         hi = np.max([r.tau_d.max(axis=0) for r in rs], axis=0)
         _degenerate(lo, hi, rs)
@@ -402,7 +404,7 @@ class TimeVaryingThresholds(_Base):
         from scipy.optimize import linprog
 
         rs = _as_runs(runs)
-        n = _check_runs(rs, settling_time)
+        n = _check_runs(rs, settling_time, margin)
         for r in rs:
             if r.qd is None or r.qdd is None:
                 raise InputError("time-varying thresholds need qd and qdd for every run; expected Run(tau_d, t, qd, "
@@ -478,12 +480,10 @@ class TimeVaryingThresholds(_Base):
         ``coulomb`` fc (n,) N*m: the identified model's Coulomb coefficients (eq. 1, not fitted
         here); ``reversal_velocity`` v0 rad/s. Each run needs tau_d, t and qd (:class:`Run`).
         Stored and evaluated as a time-varying bound (reversal term only, C++ detector)."""
-        if not (margin >= 0 and math.isfinite(margin)):
-            raise InputError(f"margin {margin!r} is not a finite number >= 0; expected e.g. 0.1 for 10 %")
         if not (reversal_velocity > 0 and math.isfinite(reversal_velocity)):
             raise InputError(f"reversal velocity {reversal_velocity!r} rad/s; expected a finite number > 0")
         rs = _as_runs(runs)
-        n = _check_runs(rs, settling_time)
+        n = _check_runs(rs, settling_time, margin)
         fc = np.asarray(coulomb, float).reshape(-1)
         if fc.shape != (n,) or not np.all(np.isfinite(fc)) or np.any(fc < 0):
             raise InputError(f"Coulomb coefficients {fc.tolist()} N*m; expected {n} finite values >= 0, one per joint")

@@ -205,7 +205,6 @@ def structured_tls(A_all, y_all, s_all, n_joints: int, gains0, fixed: dict | Non
 
     Returns ``(x (m,), K (n,), std_K (n,), sigma_i (n,) A)``; std from the Gauss-Newton
     covariance of (x, u) (white-noise approximation, like the OLS std)."""
-    import scipy.linalg
     import scipy.optimize
 
     n = n_joints

@@ -579,10 +579,13 @@ class ExcitationProblem:
             gq = ((S[:n] - S0[None]) / hq).T
             gd = ((S[n:2 * n] - S0[None]) / hd).T
         ga = ((S[2 * kq * n:] - S0[None]) / ha).T
-        vs = float(getattr(self.robot, "friction_sign_velocity", 0.0) or 0.0)
-        if vs > 0 and self._fc_std.size:  # d tanh(qd_j / v_s) / d qd_j in row j (0 a.e. for sgn)
+        if self.robot.friction_sign == "smooth" and self._fc_std.size:
+            # d tanh(qd_j / v_s,j) / d qd_j in row j with each joint's own v_s (0 a.e. for sgn)
             j = self._fc_joint
-            gd[:, j] += Gc[:, j, np.arange(j.size)] * (1 - np.tanh(qd[:, j] / vs) ** 2) / vs
+            vs = self.robot.friction_sign_velocities[j]
+            on = vs > 0
+            j, vs = j[on], vs[on]
+            gd[:, j] += Gc[:, j, np.flatnonzero(on)] * (1 - np.tanh(qd[:, j] / vs) ** 2) / vs
         gX = self.Oq.T @ gq + self.Od.T @ gd + self.Odd.T @ ga  # (2N, n)
         return f, gX.T.reshape(-1)
 
@@ -603,12 +606,8 @@ class ExcitationProblem:
         P = float(np.sum(a * a) + np.sum(b * b) + np.sum(c * c) + np.sum(d * d))
         gX = (self.Cq.T @ (2 * (a - b) / self.rng_q) + self.Cd.T @ (2 * c * np.sign(vd) / lim.qd_max)
               + self.Cdd.T @ (2 * d * np.sign(va) / lim.qdd_max))
-        if self.flange is not None:  # floor: squared violation in m on the optimisation grid
-            z, J = self.flange.z_and_gradient(lim.q_start + self.Oq @ X)
-            v = np.maximum(lim.floor_height - z, 0.0)
-            P += float(np.sum(v * v))
-            gX = gX - self.Oq.T @ (2 * v[:, None] * J)
-        return P, gX.T.reshape(-1)
+        Pf, gf = self.floor_penalty(X)  # floor: squared violation in m on the optimisation grid
+        return P + Pf, (gX + gf).T.reshape(-1)
 
     def floor_scale(self, X, s_max: float, bq=None, iterations: int = 16) -> float:
         """Largest s in [0, s_max] found by bisection with the flange above the floor at
@@ -702,15 +701,24 @@ STAGES = None  # method's own default
 
 
 @contextlib.contextmanager
-def _sign_velocity(robot, v_s):
-    """Temporarily smooth sgn(qd) as tanh(qd / v_s) in the robot's friction columns."""
-    old = robot.friction_sign_velocity
-    if v_s is not None and v_s > old:
-        robot.friction_sign_velocity = v_s
+def _friction_sign(robot, kind: str, v):
+    """Temporarily give the robot the friction sign (``kind``, ``v`` rad/s), then restore its
+    own kind and per-joint velocities (a single v_s would lose a dead-band or per-joint sign)."""
+    own = (robot.friction_sign, robot.friction_sign_velocities.copy())
+    robot.set_friction_sign(kind, v)
     try:
         yield
     finally:
-        robot.friction_sign_velocity = old
+        robot.set_friction_sign(*own)
+
+
+def _search_sign(robot, v_s):
+    """The sign the search uses: tanh(qd / v) with v >= ``v_s`` on every joint (smooth
+    gradients), or the robot's own sign when ``v_s`` is None."""
+    if v_s is None:
+        return robot.friction_sign, robot.friction_sign_velocities.copy()
+    own = robot.friction_sign_velocities if robot.friction_sign == "smooth" else 0.0
+    return "smooth", np.maximum(own, v_s)
 
 
 def optimize_excitation(robot, limits: ExcitationLimits, harmonics: int, period: float, *,
@@ -789,7 +797,8 @@ def _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit
     meta = {"criterion": criterion, "robot": robot.name, "criterion_dt": criterion_dt}
     best = {"key": np.inf, "traj": None, "c": None}
     first, history, stage_log = [], [], []
-    own_sign_velocity = robot.friction_sign_velocity
+    own_sign = (robot.friction_sign, robot.friction_sign_velocities.copy())
+    search_sign = _search_sign(robot, search_sign_velocity)
     # target as a key (smaller is better): cond, or -log det
     tkey = None if target is None else (float(target) if criterion == "cond" else -float(target))
 
@@ -800,12 +809,8 @@ def _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit
         s_lin = prob.max_scale(X, K) * (1 - 1e-6)  # 'scaled': x has no scale of its own, use the largest
         X = X * prob.floor_scale(X, s_lin if scaled else min(1.0, s_lin))
         tr = FourierTrajectory(a=X[:N].T, b=X[N:].T, period=T, q_start=limits.q_start, meta=dict(meta))
-        searching = robot.friction_sign_velocity
-        robot.friction_sign_velocity = own_sign_velocity  # report with the robot's own sgn, not the search's
-        try:
+        with _friction_sign(robot, *own_sign):  # report with the robot's own sgn, not the search's
             c = criteria(observation_matrix(robot, base, tr, criterion_dt))
-        finally:
-            robot.friction_sign_velocity = searching
         key = c["cond"] if criterion == "cond" else -c["logdet"]
         if not first:
             first.append(c["cond"])
@@ -865,7 +870,7 @@ def _optimize_excitation(robot, limits, harmonics, period, criterion, time_limit
                 state["mu"], state["x"] = mu, None
                 stop = False
                 try:
-                    with _sign_velocity(robot, search_sign_velocity):
+                    with _friction_sign(robot, *search_sign):
                         r = scipy.optimize.minimize(fun, x, jac=True, method="L-BFGS-B",
                                                     options={"maxiter": int(iters), "maxcor": 20})
                     x = r.x

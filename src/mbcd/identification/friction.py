@@ -10,7 +10,7 @@ never used per sample at run time.
 
 Near zero velocity: a robot at rest has a quantised velocity that flips sign at random, so
 the exact sign injects +-fc (about 1 N*m on the UR10e's joint 6). :data:`DEAD_BAND_VELOCITY`
-(or a smooth sign) removes that; :func:`select_sign_velocity` chooses either on data.
+(or a smooth sign) removes that.
 
 Nonlinear (Stribeck) friction per joint (section 2.1 remark), fitted after the linear fit on
 the residual torque ``tau - (tau_model - F_model)`` (N*m, :func:`rigid_residual`) by
@@ -233,16 +233,3 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
         except FitError as exc:
             raise FitError(f"{src}: joint {j + 1}: {exc}") from exc
     return StribeckFriction(*P.T, rms=rms)
-
-
-def select_sign_velocity(qd, residual_without_coulomb, fc, candidates, kind: str = "smooth"):
-    """Choose v_s (``kind='smooth'``, tanh) or v_db (``'dead_band'``) among ``candidates``
-    (rad/s) for one joint: the value that minimises the RMS (N*m) of
-    ``residual_without_coulomb - fc * sgn(qd)``. Returns (best, rms per candidate)."""
-    qd = np.asarray(qd, float)
-    y = np.asarray(residual_without_coulomb, float)
-    fn = smooth_sign if kind == "smooth" else dead_band_sign if kind in ("dead-band", "dead_band") else None
-    if fn is None:
-        raise ValueError(f"kind is {kind!r}; expected 'smooth' or 'dead_band'")
-    rms = np.array([np.sqrt(np.mean((y - fc * fn(qd, v)) ** 2)) for v in candidates])
-    return float(np.asarray(candidates)[int(np.argmin(rms))]), rms

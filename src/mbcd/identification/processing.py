@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.signal
 
+from .._checks import first_non_finite, first_non_increasing
 from ..errors import InputError
 
 DEFAULT_ORDER = 5
@@ -53,14 +54,13 @@ def check_time_steps(t, gap_factor: float = 1.5, file=None, first_row: int = 1) 
     t = np.asarray(t, float).reshape(-1)
     if t.size < 3:
         raise InputError(f"only {t.size} samples; expected at least 3 to process a run", file=file)
-    if not np.all(np.isfinite(t)):
-        k = int(np.flatnonzero(~np.isfinite(t))[0])
+    bad = first_non_finite([("t", t)])
+    if bad is not None:
         raise InputError("time is not finite; expected a number in s", file=file,
-                         row=first_row + k, column="t")
+                         row=first_row + bad[0], column="t")
     d = np.diff(t)
-    bad = np.flatnonzero(d <= 0)
-    if bad.size:
-        k = int(bad[0]) + 1
+    k = first_non_increasing(t)
+    if k is not None:
         raise InputError(f"time does not increase ({t[k - 1]!r} then {t[k]!r}); expected strictly "
                          "increasing time in s", file=file, row=first_row + k, column="t")
     med = float(np.median(d))

@@ -26,9 +26,10 @@ from typing import Sequence
 
 import numpy as np
 
+from mbcd._checks import first_non_finite, first_non_increasing
 from mbcd.errors import InputError
 
-from .atomic import atomic_write
+from .atomic import write_text
 from .csv import check_finite_table, read_bytes, read_numeric_block, strip_end
 
 EXPORT_FORMATS = ("urscript", "csv", "ros-yaml")
@@ -61,9 +62,9 @@ class SampledTrajectory:
             if v.shape != (M, n):
                 raise InputError(f"trajectory {name} has shape {v.shape}; expected ({M}, {n}) "
                                  "like t and q", file=src, column=name)
-            bad = np.argwhere(~np.isfinite(v))
-            if bad.size:
-                i, j = bad[0]
+            bad = first_non_finite([(name, v)])
+            if bad is not None:
+                i, _, j, _ = bad
                 raise InputError(f"trajectory {name}{j + 1} is {float(v[i, j])!r} at t = "
                                  f"{float(self.t[i])!r} s; "
                                  "expected finite numbers", file=src, row=int(i) + 1,
@@ -71,10 +72,9 @@ class SampledTrajectory:
             setattr(self, name, v)
         if M < 2:
             raise InputError(f"trajectory has {M} samples; expected at least 2", file=src)
-        d = np.diff(self.t)
-        bad = np.flatnonzero(~(d > 0))
-        if bad.size or not np.all(np.isfinite(self.t)):
-            i = int(bad[0]) + 1 if bad.size else int(np.flatnonzero(~np.isfinite(self.t))[0])
+        nonfinite = first_non_finite([("t", self.t)])
+        i = nonfinite[0] if nonfinite is not None else first_non_increasing(self.t)
+        if i is not None:
             raise InputError(f"trajectory time is not strictly increasing at t = {float(self.t[i])!r} s; "
                              "expected increasing, finite times", file=src, row=i + 1, column="t")
 
@@ -327,10 +327,7 @@ def export_trajectory(traj: SampledTrajectory, robot, format: str, out, *,
             raise InputError(f"options {sorted(options)} only apply to the urscript format")
         check_limits(traj, robot)
         text = to_csv_text(traj) if fmt == "csv" else to_ros_yaml(traj, robot.joint_names)
-    out = Path(out)
-    with atomic_write(out, overwrite=overwrite) as f:
-        f.write(text)
-    return out
+    return write_text(out, text, overwrite)
 
 
 __all__ = ["EXPORT_FORMATS", "SampledTrajectory", "UR_CONTROLLER_PERIOD", "check_limits",

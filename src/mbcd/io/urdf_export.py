@@ -37,7 +37,7 @@ import numpy as np
 from mbcd.errors import InputError, ModelError
 from mbcd.model.parameters import PARAMETERS_PER_JOINT, StandardParameters
 
-from .atomic import atomic_write
+from .atomic import write_text
 
 
 def inertial_about_com(block, *, joint: str = "?", tol: float = 1e-12):
@@ -180,10 +180,7 @@ def write_urdf(robot, pi, out, *, urdf=None, overwrite: bool = False) -> Path:
                          f"{robot.source!r}); expected a .urdf description (pass urdf=)",
                          file=str(src) if str(src) else None)
     text = urdf_with_parameters(src.read_text(), robot.joint_names, pi, source=str(src))
-    out = Path(out)
-    with atomic_write(out, overwrite=overwrite) as f:
-        f.write(text)
-    return out
+    return write_text(out, text, overwrite)
 
 
 __all__ = ["inertial_about_com", "urdf_with_parameters", "write_urdf"]

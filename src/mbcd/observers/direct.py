@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
+from .._checks import first_non_finite
 from ..errors import InputError
 from .base import DisturbanceObserver, per_joint
 
@@ -42,9 +43,8 @@ def current_estimate(i_target, current, drive_gains) -> np.ndarray:
     if it.shape != i.shape or it.shape[-1] != K.shape[-1] or K.ndim != 1:
         raise InputError(f"i_target {it.shape}, current {i.shape} and drive_gains {K.shape} do not match; "
                          "expected (N, n), (N, n) and (n,)")
-    for name, a in (("i_target", it), ("i", i)):
-        bad = ~np.isfinite(np.atleast_2d(a))
-        if bad.any():
-            k, j = np.argwhere(bad)[0]
-            raise InputError("value is not finite; expected a current in A", row=int(k) + 1, column=f"{name}{j + 1}")
+    bad = first_non_finite([("i_target", np.atleast_2d(it)), ("i", np.atleast_2d(i))])
+    if bad is not None:
+        k, name, j, _ = bad
+        raise InputError("value is not finite; expected a current in A", row=int(k) + 1, column=f"{name}{j + 1}")
     return (it - i) * K

@@ -116,21 +116,21 @@ class NonlinearDisturbanceObserver(DisturbanceObserver):
 
     kind = "ndob"
 
-    def __init__(self, robot, beta: float | None = 20.0, *, y=None, bounds: InertiaBounds | None = None,
+    def __init__(self, robot, beta: float | None = None, *, y=None, bounds: InertiaBounds | None = None,
                  samples: int = 2000):
         super().__init__(robot)
         self.bounds = bounds
-        self.beta = beta
+        if y is None and beta is None:
+            beta = 20.0  # the default tuning, 1/s
+        #: the guaranteed minimum convergence rate (1/s), None when only ``y`` was given
+        self.beta = None if beta is None else float(beta)
         if y is None:
-            if beta is None:
-                raise ValueError("give beta (1/s) or y (n x n, N*m*s)")
             if self.bounds is None:
                 self.bounds = inertia_bounds(self.robot, samples=samples)
             y = ndob_gain_analytic(beta, self.bounds, self.n)
         Y = np.asarray(y, float)
         if Y.ndim == 0:
             Y = float(Y) * np.eye(self.n)
-        self._rate = None if beta is None else float(beta)
         c = _core.NdobConfig()
         c.y = Y
         self.config = c
@@ -143,4 +143,4 @@ class NonlinearDisturbanceObserver(DisturbanceObserver):
     def time_constant(self):
         """1/beta per joint, s (beta: the guaranteed minimum convergence rate of eq. 21 or of the
         LMI of eq. 20), or None when only ``y`` was given."""
-        return None if self._rate is None else np.full(self.n, 1.0 / self._rate)
+        return None if self.beta is None else np.full(self.n, 1.0 / self.beta)

@@ -226,8 +226,8 @@ def consistent_truth(robot: Robot, target, *, n_states: int = 200, seed: int = 0
     return pi, info
 
 
-@functools.lru_cache(maxsize=4)
-def _ur10e_consistent(urdf_key: str) -> tuple[tuple, tuple]:
+@functools.cache  # the bundled UR10e only: one SDP per process
+def _ur10e_consistent() -> tuple[tuple, tuple]:
     from ..robots import ur10e
 
     pi, info = consistent_truth(ur10e(), ur10e_paper_parameters())
@@ -254,7 +254,7 @@ def default_truth(robot: Robot, *, payload: Payload | None = None,
       fc = 0.5 N*m, fo = 0.05 N*m per joint; drive gains K = 10 N*m/A.
     """
     if robot.name == "ur10e" and robot.n == 6:
-        pi_t, info_t = _ur10e_consistent(str(robot.source))
+        pi_t, info_t = _ur10e_consistent()
         pi = np.array(pi_t)
         info = dict(info_t)
         K = UR10E_PAPER_DRIVE_GAINS.copy()

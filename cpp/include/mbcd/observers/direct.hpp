@@ -31,7 +31,7 @@ class DirectObserver final : public Observer {
  private:
   Config cfg_;
   double coef_dt_ = -1.0;
-  Vector k1_, k2_, qd_prev_, raw_prev_, qdd_f_, id_;
+  Vector k1_, k2_, qd_prev_, raw_prev_, qdd_f_;
 };
 
 }  // namespace mbcd

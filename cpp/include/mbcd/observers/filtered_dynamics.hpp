@@ -56,7 +56,6 @@ class FilteredDynamicsObserver final : public Observer {
   Vector y1_, x1_, y2_, x2_;   // F state (output, input memory), F2 state
   Vector hy_, hx_;             // high-pass state
   MomentumInput in_{n_};
-  Vector x_;                   // input of F in eq. 35, N*m
 };
 
 }  // namespace mbcd

@@ -30,7 +30,7 @@ namespace mbcd {
 
 /// How C(q, qd)^T qd (eq. 23) is evaluated.
 enum class CoriolisMethod : int {
-  kAnalytic = 0,          ///< mbcd::coriolis_transpose_qd (O(n) kinetic-energy gradient)
+  kAnalytic = 0,          ///< analytic O(n) kinetic-energy gradient (mbcd::momentum_terms)
   kFiniteDifference = 1,  ///< mbcd::coriolis_transpose_qd_fd (paper eq. 37)
 };
 
