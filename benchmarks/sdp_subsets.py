@@ -23,13 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import REPO, machine, print_table, write_json  # noqa: E402
 
 sys.path.insert(0, str(REPO / "tests"))
-from test_reliability_fit import DATA, HELD_OUT, K, RUNS, _log  # noqa: E402  (the runs, defined once)
+from test_reliability_fit import DATA, build_observations  # noqa: E402  (the runs, defined once)
 
 from mbcd.errors import FitError  # noqa: E402
-from mbcd.identification import compute_base_parameters, observation, process  # noqa: E402
 from mbcd.identification.estimation import ols, sdp  # noqa: E402
-from mbcd.identification.friction_sign import with_friction_sign  # noqa: E402
-from mbcd.robots import ur10e  # noqa: E402
 
 
 def main() -> None:
@@ -38,17 +35,9 @@ def main() -> None:
     args = ap.parse_args()
     if not DATA.is_dir():
         sys.exit(f"skipped: {DATA} not found")
-    robot, _, _ = with_friction_sign(ur10e(), None, None)
-    base = compute_base_parameters(robot)
-    runs = []
-    for name, rows in RUNS.items():
-        log = _log(name, rows)
-        pr = process(log.t, log.q, log.qd, log.current * K)
-        runs.append(observation(robot, base, pr.q, pr.qd, pr.qdd, pr.tau))
-    log = _log(*HELD_OUT)
-    pr = process(log.t, log.q, log.qd, log.current * K)
-    Wv, _ = observation(robot, base, pr.q, pr.qd, pr.qdd, pr.tau)
-    Tv = (log.current * K).reshape(-1)
+    obs = build_observations()
+    robot, base, runs = obs["robot"], obs["base"], obs["runs"]
+    Wv, Tv = obs["held_out"]
     n, k = robot.n_joints, len(runs)
     t0 = time.perf_counter()
     rows_out, status, retries, min_eig, ratio = [], {}, 0, np.inf, 0.0

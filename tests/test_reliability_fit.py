@@ -62,9 +62,9 @@ def test_sdp_on_all_ten_stacked_runs_is_optimal():
     assert (fit.residual_rms <= 1.05 * f_ols.residual_rms).all(), (fit.residual_rms, f_ols.residual_rms)
 
 
-@pytest.fixture(scope="module")
-def observations():
-    """Per run (W_b, T) as :func:`identify` builds them, and the held-out run's W_b and raw K*i."""
+def build_observations() -> dict:
+    """Per run (W_b, T) as :func:`identify` builds them, and the held-out run's W_b and raw K*i
+    (also used by benchmarks/sdp_subsets.py, so the run set is built once)."""
     robot, _, _ = with_friction_sign(ur10e(), None, None)
     base = compute_base_parameters(robot)
     obs = []
@@ -76,6 +76,11 @@ def observations():
     pr = process(log.t, log.q, log.qd, log.current * K)
     Wv, _ = observation(robot, base, pr.q, pr.qd, pr.qdd, pr.tau)
     return {"robot": robot, "base": base, "runs": obs, "held_out": (Wv, (log.current * K).reshape(-1))}
+
+
+@pytest.fixture(scope="module")
+def observations():
+    return build_observations()
 
 
 def _check_subsets(obs, subsets):
