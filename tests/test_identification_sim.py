@@ -101,23 +101,13 @@ def _fit(setup, method):
 def _coeffs(robot, seed, speed, accel, period, harmonics, margin, draw=0):
     """Random eq. 4 coefficients (wf, a, b, c), each joint scaled to its own limits: |qd| <=
     speed * velocity limit (rad/s), |qdd| <= accel (rad/s^2), q inside the position limits
-    less ``margin`` (rad), at rest at the start pose at 0 and T. q - q_start, qd and qdd of
-    joint j are linear in (a_j, b_j) (c follows linearly), so one scale per joint is exact."""
+    less ``margin`` (rad), at rest at the start pose at 0 and T (the study's stage function
+    :func:`mbcd.workflow.study.identification.per_joint_excitation`)."""
     from mbcd.sim.simulator import default_start_pose
-    from mbcd.sim.trajectories import fourier_poly_trajectory, polynomial_for_rest
+    from mbcd.workflow.study.identification import per_joint_excitation
 
-    n, q0, wf = robot.n, default_start_pose(robot), 2 * np.pi / period
     rng = np.random.default_rng(_rng_key(seed, draw))
-    a, b = rng.uniform(-1, 1, (2, n, harmonics))
-    q, qd, qdd = fourier_poly_trajectory({"wf": wf, "a": a, "b": b, "c": polynomial_for_rest(a, b, wf, q0)},
-                                         np.linspace(0, period, 4001))
-    dq = q - q0
-    with np.errstate(divide="ignore"):
-        up = np.where(dq.max(0) > 0, (robot.position_upper - margin - q0) / dq.max(0), np.inf)
-        down = np.where(dq.min(0) < 0, (q0 - robot.position_lower - margin) / -dq.min(0), np.inf)
-    k = np.min([speed * robot.velocity_limit / np.abs(qd).max(0), accel / np.abs(qdd).max(0), up, down], axis=0)
-    a, b = a * k[:, None], b * k[:, None]
-    return {"wf": wf, "a": a, "b": b, "c": polynomial_for_rest(a, b, wf, q0)}
+    return per_joint_excitation(robot, rng, default_start_pose(robot), speed, accel, period, harmonics, margin)
 
 
 def _rng_key(seed, draw):

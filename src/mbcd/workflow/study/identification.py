@@ -61,7 +61,8 @@ def design_excitation(robot, base, limits: dict, *, harmonics: int, period: floa
 
 def per_joint_excitation(robot, rng, q0, speed, accel, period, harmonics, margin):
     """Random eq. 4 coefficients, each joint scaled to its own limits (the Panda's position
-    limits bind; tests/test_identification_sim.py::_coeffs)."""
+    limits bind). q - q0, qd and qdd of joint j are linear in (a_j, b_j) (c follows
+    linearly), so one scale per joint is exact."""
     from ...sim.trajectories import fourier_poly_trajectory, polynomial_for_rest
 
     n, wf = robot.n, 2 * np.pi / period
