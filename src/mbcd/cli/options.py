@@ -160,6 +160,12 @@ SimCollisions = Annotated[List[str], typer.Option(
     "--collision", help="hard:t=..,link=.. | push:t=..,link=..,force=..")]
 SimNoise = Annotated[str, typer.Option("--noise", help="on | off")]
 SimPayload = Annotated[Optional[float], typer.Option("--payload", help="flange payload mass, kg")]
+SimPayloadCom = Annotated[Optional[str], typer.Option(
+    "--payload-com", help="payload centre of mass x,y,z in the last joint's frame, m (default on the flange axis: "
+    "then it loads no joint-6 torque, and drive gains need an off-axis load)")]
+SimPayloadInertia = Annotated[Optional[str], typer.Option(
+    "--payload-inertia", help="payload inertia about its centre of mass Ixx,Ixy,Ixz,Iyy,Iyz,Izz in the last "
+    "joint's frame, kg*m^2 (default 0: a point mass)")]
 Seed = Annotated[int, typer.Option("--seed")]
 #: ur_rtde's RTDEReceiveInterface always connects to this port
 RTDE_PORT = 30004

@@ -2,34 +2,29 @@
 (:func:`mbcd.workflow.simulate.simulate_run`)."""
 from __future__ import annotations
 
-from pathlib import Path
-from typing import List, Optional
+from typing import Optional
 
 import typer
 
 from . import options as opt
-from .options import AsJson, Overwrite, Robot
+from .options import (AsJson, Overwrite, Robot, Seed, SimCollisions, SimDuration, SimNoise, SimPayload, SimPayloadCom,
+                      SimPayloadInertia, SimPreset, SimRate, SimTrajectory)
 from .output import err_console, print_json
 
 
 def simulate(
     out: opt.out("output log (.csv or .parquet)"),
     robot: Robot = "ur10e",
-    trajectory: Optional[Path] = typer.Option(None, "--trajectory", help="reference: a log (t, q) or eq. 4 JSON"),
-    preset: str = typer.Option("ptp", "--preset", help="hold | ptp | excite"),
-    duration: float = typer.Option(10.0, "--duration", help="s"),
-    rate: float = typer.Option(500.0, "--rate", help="log rate, Hz (100, 500, 1000)"),
-    collision: List[str] = typer.Option([], "--collision", help="hard:t=..,link=.. | push:t=..,link=..,force=.."),
-    noise: str = typer.Option("on", "--noise", help="on | off"),
-    payload: Optional[float] = typer.Option(None, "--payload", help="flange payload mass, kg"),
-    payload_com: Optional[str] = typer.Option(None, "--payload-com", help="payload centre of mass x,y,z in the "
-                                              "last joint's frame, m (default on the flange axis: then it loads "
-                                              "no joint-6 torque, and drive gains need an off-axis load)"),
-    payload_inertia: Optional[str] = typer.Option(None, "--payload-inertia",
-                                                  help="payload inertia about its centre of mass Ixx,Ixy,Ixz,Iyy,"
-                                                       "Iyz,Izz in the last joint's frame, kg*m^2 (default 0: a "
-                                                       "point mass)"),
-    seed: int = typer.Option(0, "--seed"),
+    trajectory: SimTrajectory = None,
+    preset: SimPreset = "ptp",
+    duration: SimDuration = 10.0,
+    rate: SimRate = 500.0,
+    collision: SimCollisions = [],
+    noise: SimNoise = "on",
+    payload: SimPayload = None,
+    payload_com: SimPayloadCom = None,
+    payload_inertia: SimPayloadInertia = None,
+    seed: Seed = 0,
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
