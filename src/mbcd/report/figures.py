@@ -92,3 +92,58 @@ def estimates_figure(t, estimates: dict, truth=None, title="Disturbance estimate
     for ax in axes[-2:]:
         ax.set_xlabel("t, s")
     return fig
+
+
+def torque_overlay_figure(t, measured, predicted: dict, title="Measured vs predicted joint torque"):
+    """Per joint: the measured torque and several models' predictions (``predicted``: label ->
+    (N, n) N*m) overlaid, so models compared on one run share one panel per joint."""
+    n = np.shape(measured)[1]
+    fig, axes = _grid(n, title)
+    for j, ax in enumerate(axes):
+        ax.plot(t, measured[:, j], lw=0.6, label="measured", color="0.5")
+        for k, (name, pred) in enumerate(predicted.items()):
+            ax.plot(t, pred[:, j], lw=0.8, label=name, color=f"C{(k + 3) % 10}")
+        ax.set_ylabel(f"τ{j + 1}, N·m")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t, s")
+    return fig
+
+
+def residual_figure(t, residuals: dict, title="Torque residual (predicted - measured)"):
+    """Per joint: each model's residual (``residuals``: label -> (N, n) N*m), labelled with its
+    RMS per joint."""
+    first = next(iter(residuals.values()))
+    n = np.shape(first)[1]
+    fig, axes = _grid(n, title)
+    for j, ax in enumerate(axes):
+        for k, (name, r) in enumerate(residuals.items()):
+            rms = float(np.sqrt(np.mean(np.asarray(r)[:, j] ** 2)))
+            ax.plot(t, r[:, j], lw=0.6, color=f"C{(k + 3) % 10}", label=f"{name} (RMS {rms:.3g})")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"Δτ{j + 1}, N·m")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t, s")
+    return fig
+
+
+def friction_figure(qd, friction: dict, title="Joint friction F(qd) (eq. 1)"):
+    """Per joint: friction torque (N*m) against joint velocity (rad/s). ``qd`` (M, n): each
+    column a velocity grid of its joint; ``friction``: label -> (M, n) F evaluated on it."""
+    qd = np.asarray(qd, float)
+    n = qd.shape[1]
+    fig, axes = _grid(n, title, sharex=False)
+    for j, ax in enumerate(axes):
+        for k, (name, f) in enumerate(friction.items()):
+            ax.plot(qd[:, j], np.asarray(f)[:, j], lw=1.0, color=f"C{(k + 3) % 10}", label=name)
+        ax.axhline(0.0, color="k", lw=0.4)
+        ax.axvline(0.0, color="k", lw=0.4)
+        ax.set_ylabel(f"F{j + 1}, N·m")
+        ax.set_xlabel(f"qd{j + 1}, rad/s")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))  # each panel has its own velocity axis: room for its label
+    return fig

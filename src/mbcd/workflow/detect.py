@@ -122,11 +122,10 @@ def detect_run(thresholds: Path, data: str, *, model: Optional[Path] = None, for
     return run
 
 
-def save_detection_plot(run: DetectRun, plot: Path, *, overwrite: bool = False) -> None:
-    """Estimates, bounds and events per channel (paper Figures 7-8), written atomically."""
-    from ..report.detection_plot import plot_detection
-    from ..report.figures import save_figure
-
+def detection_plot_data(run: DetectRun) -> tuple:
+    """The arrays :func:`mbcd.report.detection_plot.plot_detection` draws for ``run``: per
+    channel name its pre-filtered estimate (N, n) N*m, its (lower, upper) bounds, its events as
+    (time s, 0-based joint) pairs, and a title."""
     o, log = run.outcome, run.log
     est, bounds, events = {}, {}, {}
     for k, (name, thr, tau_d) in enumerate(zip(o.names, o.thresholds, o.estimates)):
@@ -138,8 +137,16 @@ def save_detection_plot(run: DetectRun, plot: Path, *, overwrite: bool = False) 
             b = thr.bounds(o.qd, o.qdd)
         est[name], bounds[name] = thr.prefilter(tau_d, log.t), b
         events[name] = [(e.time, j) for e in o.result.events if e.channel == k or not o.multi for j in e.joints]
-    title = f"{Path(run.path).name}: {', '.join(o.names)}"
-    save_figure(plot_detection(log.t, est, bounds, events, collision=log.collision, title=title), plot,
+    return est, bounds, events, f"{Path(run.path).name}: {', '.join(o.names)}"
+
+
+def save_detection_plot(run: DetectRun, plot: Path, *, overwrite: bool = False) -> None:
+    """Estimates, bounds and events per channel (paper Figures 7-8), written atomically."""
+    from ..report.detection_plot import plot_detection
+    from ..report.figures import save_figure
+
+    est, bounds, events, title = detection_plot_data(run)
+    save_figure(plot_detection(run.log.t, est, bounds, events, collision=run.log.collision, title=title), plot,
                 overwrite=overwrite)
 
 
