@@ -25,6 +25,7 @@ app = typer.Typer(
 # Command groups, in roadmap order. A group whose module is missing is skipped so that
 # a partial checkout still gives a working CLI.
 _GROUPS = ("logs", "sim", "identify", "payload", "sweep", "observe", "detect", "serve", "monitor", "demo", "export")
+_GROUPS += ("report",)  # mbcd report (issue 16)
 
 for _name in _GROUPS:
     try:
