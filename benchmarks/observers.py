@@ -1,18 +1,27 @@
 """Observer speed on the UR10e, like the paper's Table 3: us per step from C++ (the
 bench_observers binary), from Python step(), and batch samples/s from run().
 
-    python benchmarks/observers.py [--json FILE]
+    python benchmarks/observers.py [--json FILE] [--repeats R] [--baseline OLD_BINARY]
 
 Targets (C++): momentum, fdyn, smo <= 1.0 us; ndob <= 1.5 us; kalman <= 2.5 us;
-Python batch >= 500k samples/s for momentum. Allocations per step come from the
-C++ binary's counting operator new.
+Python batch >= 500k samples/s for momentum; issue 15: ndob <= 0.4x the paper's reference
+library (REFERENCE_US, measured on this machine with a hand-coded UR10e model, issue 5; that
+build is not in this repository, so its numbers are fixed here). Allocations per step come
+from the C++ binary's counting operator new.
+
+The machine is shared: the C++ binary runs R times (each run: best of 5 rounds per observer)
+and the table gives the median over runs, with the load average before and after. With
+--baseline (a bench_observers binary of an earlier build) the two binaries alternate, run by
+run, so that both see the same load.
 """
 from __future__ import annotations
 
 import argparse
 import glob
 import json
+import os
 import platform
+import statistics
 import subprocess
 import time
 from pathlib import Path
@@ -25,14 +34,36 @@ from mbcd.robots import ur10e
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("momentum", "fdyn", "smo", "ndob", "kalman")
 TARGET = {"momentum": 1.0, "fdyn": 1.0, "smo": 1.0, "ndob": 1.5, "kalman": 2.5}
+# us per step of the paper's reference C++ library (github.com/mikhel1984/ext_observer) with a
+# hand-coded UR10e model, built on this machine (issue 5); issue 15: ndob <= 0.4x of it.
+REFERENCE_US = {"momentum": 2.0, "fdyn": 2.1, "smo": 2.05, "ndob": 3.3, "kalman": 5.4}
 
 
-def cpp_numbers() -> dict:
+def run_binary(path: str) -> dict:
+    out = subprocess.run([path], check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+def cpp_numbers(repeats: int, baseline: str | None) -> tuple[dict, dict | None, dict]:
+    """Median over `repeats` runs of the bench_observers binary (and of `baseline`, alternated)."""
     bins = sorted(glob.glob(str(ROOT / "build" / "cp*" / "cpp" / "tests" / "bench_observers")))
     if not bins:
         raise SystemExit("bench_observers not built: run `make build` first")
-    out = subprocess.run([bins[0]], check=True, capture_output=True, text=True).stdout
-    return json.loads(out)
+    load = {"before": list(os.getloadavg())}
+    runs, base_runs = [], []
+    for _ in range(repeats):
+        if baseline:
+            base_runs.append(run_binary(baseline))
+        runs.append(run_binary(bins[0]))
+    load["after"] = list(os.getloadavg())
+
+    def summarise(rs: list[dict]) -> dict:
+        names = rs[0]["us_per_step"]
+        return {"us_per_step": {k: statistics.median(r["us_per_step"][k] for r in rs) for k in names},
+                "us_per_step_runs": {k: [r["us_per_step"][k] for r in rs] for k in names},
+                "allocations_per_step": {k: max(r["allocations_per_step"][k] for r in rs) for k in names}}
+
+    return summarise(runs), (summarise(base_runs) if baseline else None), load
 
 
 def python_numbers(N: int = 200_000, steps: int = 20_000):
@@ -67,26 +98,47 @@ def python_numbers(N: int = 200_000, steps: int = 20_000):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--json", type=Path, help="write the results to this file")
+    ap.add_argument("--repeats", type=int, default=7, help="runs of the C++ binary (median reported)")
+    ap.add_argument("--baseline", help="bench_observers binary of an earlier build, run alternately")
     args = ap.parse_args()
-    cpp = cpp_numbers()
+    cpp, base, load = cpp_numbers(args.repeats, args.baseline)
     step_us, batch = python_numbers()
     res = {
         "cpp_us_per_step": {k: cpp["us_per_step"][k] for k in KEYS},
+        "cpp_us_per_step_runs": {k: cpp["us_per_step_runs"][k] for k in KEYS},
+        "reference_us_per_step": REFERENCE_US,
+        "ratio_to_reference": {k: cpp["us_per_step"][k] / REFERENCE_US[k] for k in KEYS},
+        "repeats": args.repeats,
+        "load_average_1_5_15min": load,
         "python_step_us": step_us,
         "python_batch_samples_per_s": batch,
         "allocations_per_step": {k: cpp["allocations_per_step"][k] for k in KEYS},
         "cpp_extra_us_per_step": {k: v for k, v in cpp["us_per_step"].items() if k not in KEYS},
         "machine": f"{platform.node()} {platform.processor() or platform.machine()} {platform.system()}",
     }
-    print(f"{'observer':<10} {'C++ us/step':>12} {'target':>7} {'Py step us':>11} {'batch samples/s':>16} {'allocs/step':>12}")
+    if base:
+        res["baseline"] = {"binary": args.baseline,
+                           "cpp_us_per_step": {k: base["us_per_step"][k] for k in KEYS},
+                           "cpp_us_per_step_runs": {k: base["us_per_step_runs"][k] for k in KEYS},
+                           "ratio_to_reference": {k: base["us_per_step"][k] / REFERENCE_US[k] for k in KEYS}}
+    print(f"C++: median of {args.repeats} runs; load average (1/5/15 min) before "
+          f"{'/'.join(f'{x:.2f}' for x in load['before'])}, after {'/'.join(f'{x:.2f}' for x in load['after'])}")
+    print(f"{'observer':<10} {'C++ us/step':>12} {'target':>7} {'ref us':>7} {'x ref':>6} {'Py step us':>11} "
+          f"{'batch samples/s':>16} {'allocs/step':>12}" + (f" {'baseline us':>12} {'x ref':>6}" if base else ""))
     for k in KEYS:
-        print(f"{k:<10} {res['cpp_us_per_step'][k]:>12.3f} {TARGET[k]:>7.1f} {step_us[k]:>11.2f} "
-              f"{batch[k]:>16,.0f} {res['allocations_per_step'][k]:>12g}")
+        line = (f"{k:<10} {res['cpp_us_per_step'][k]:>12.3f} {TARGET[k]:>7.1f} {REFERENCE_US[k]:>7.2f} "
+                f"{res['ratio_to_reference'][k]:>6.3f} {step_us[k]:>11.2f} {batch[k]:>16,.0f} "
+                f"{res['allocations_per_step'][k]:>12g}")
+        if base:
+            line += f" {res['baseline']['cpp_us_per_step'][k]:>12.3f} {res['baseline']['ratio_to_reference'][k]:>6.3f}"
+        print(line)
     for k, v in res["cpp_extra_us_per_step"].items():
         print(f"{k:<10} {v:>12.3f}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(res, indent=2))
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(json.dumps(res, indent=2) + "\n")
+        tmp.replace(args.json)  # atomic: a reader never sees half a file
 
 
 if __name__ == "__main__":

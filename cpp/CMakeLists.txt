@@ -19,6 +19,7 @@ set(MBCD_CORE_SOURCES
   src/coriolis_transpose.cpp
   src/regressor.cpp
   src/kinematics.cpp
+  src/mass_nle.cpp
 )
 foreach(extra IN LISTS MBCD_CORE_EXTRA_SOURCES)
   list(APPEND MBCD_CORE_SOURCES ${extra})

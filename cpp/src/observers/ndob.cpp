@@ -1,13 +1,11 @@
 // Nonlinear disturbance observer, eqs. 17-21 (see the header).
 #include "mbcd/observers/ndob.hpp"
 
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-
 #include <stdexcept>
 #include <string>
 
-#include "../detail/impl.hpp"
+#include "../detail/mass_nle.hpp"
+#include "mbcd/dynamics.hpp"
 
 namespace mbcd {
 
@@ -39,20 +37,21 @@ void NonlinearDisturbanceObserver::initialize(const ConstVectorRef& q, const Con
 
 namespace {
 
-// One implicit-Euler step (header) on fixed-size 6 x 6 blocks (no heap, unrolled LLT): the
-// same arithmetic as the generic path below, in Eigen's fixed-size kernels.
+// One implicit-Euler step (header) on fixed-size N x N blocks (no heap, unrolled LLT): the
+// same arithmetic as the generic path below, in Eigen's fixed-size kernels. M and
+// h = C qd + g come from the one fused pass (detail::mass_matrix_nle).
 template <int N>
-void step_fixed(const Matrix& Mu, const Matrix& Yd, const ConstVectorRef& qd, const ConstVectorRef& tau,
-                const Vector& h, double dt, Vector& z, Vector& psi, Vector& tau_d) noexcept {
+void step_fixed(const Model& model, Data& data, const Matrix& Yd, const ConstVectorRef& q, const ConstVectorRef& qd,
+                const ConstVectorRef& tau, double dt, Vector& z, Vector& psi, Vector& tau_d) noexcept {
   using MatN = Eigen::Matrix<double, N, N>;
   using VecN = Eigen::Matrix<double, N, 1>;
   const Eigen::Map<const MatN> Y(Yd.data());
   MatN M;
-  M.template triangularView<Eigen::Upper>() = Mu.template topLeftCorner<N, N>().template triangularView<Eigen::Upper>();
-  M.template triangularView<Eigen::StrictlyLower>() =
-      Mu.template topLeftCorner<N, N>().transpose().template triangularView<Eigen::StrictlyLower>();
+  VecN h, f;
+  detail::mass_matrix_nle(model, data, q, qd, M, h);
+  friction(model, qd, f);
   const VecN p = Y * qd;
-  const VecN w = h - tau - p;
+  const VecN w = h + f - tau - p;
   const MatN A = M + dt * Y;
   Eigen::LLT<MatN> llt(A);
   VecN v = z - w;
@@ -68,20 +67,14 @@ void step_fixed(const Matrix& Mu, const Matrix& Yd, const ConstVectorRef& qd, co
 
 void NonlinearDisturbanceObserver::update(const ConstVectorRef& q, const ConstVectorRef& qd,
                                           const ConstVectorRef& tau, double dt) noexcept {
-  // M (upper triangle) by CRBA and C qd + g by Pinocchio's nonLinearEffects (the RNEA without
-  // the qdd terms, zero here), plus F: h = C qd + F + g.
-  auto& d = data_.impl();
-  const auto& pin = model_.impl().pin;
-  pinocchio::crba(pin, d.pin, q, pinocchio::Convention::WORLD);
-  pinocchio::nonLinearEffects(pin, d.pin, q, qd);
-  friction(model_, qd, h_);
-  h_ += d.pin.nle;
   if (n_ == 6) {
-    step_fixed<6>(d.pin.M, cfg_.y, qd, tau, h_, dt, z_, psi_, tau_d_);
+    step_fixed<6>(model_, data_, cfg_.y, q, qd, tau, dt, z_, psi_, tau_d_);
     return;
   }
-  M_.triangularView<Eigen::Upper>() = d.pin.M.triangularView<Eigen::Upper>();
-  M_.triangularView<Eigen::StrictlyLower>() = d.pin.M.transpose().triangularView<Eigen::StrictlyLower>();
+  // M (full) and h = C qd + g from one pass, plus F: h = C qd + F + g.
+  detail::mass_matrix_nle(model_, data_, q, qd, M_, h_);
+  friction(model_, qd, w_);
+  h_ += w_;
   psi_.noalias() = cfg_.y * qd;
   w_ = h_ - tau - psi_;
   A_ = M_ + dt * cfg_.y;

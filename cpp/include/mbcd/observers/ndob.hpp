@@ -12,7 +12,8 @@
 // Implicit Euler is A-stable, so a jump in dt cannot make it diverge.
 // Y must be symmetric positive definite (units N*m*s = kg*m^2/s); the analytic
 // rule and the LMI of eq. 20 (Python: mbcd.observers.ndob) both give one.
-// C^T qd is not needed; cost per step: one CRBA (M), one RNEA (C qd + g), F, one LLT.
+// C^T qd is not needed; cost per step: one fused pass for M and C qd + g (world-frame
+// CRBA and RNEA sharing the joint kinematics, cpp/src/mass_nle.cpp), F, one LLT.
 #pragma once
 
 #include <Eigen/Cholesky>
