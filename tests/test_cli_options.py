@@ -47,7 +47,7 @@ def test_format_help_is_the_same_in_every_command_and_lists_the_io_formats():
     helps = {name: _option(cmd, "--format").help for name, cmd in _commands().items() if _option(cmd, "--format")}
     log_readers = {n: h for n, h in helps.items() if n != "export"}
     assert set(log_readers) == {"info", "convert", "drive-gains", "identify", "payload", "validate", "observe",
-                                "thresholds", "detect"}
+                                "thresholds", "detect", "report"}
     assert set(log_readers.values()) == {options.FORMAT_HELP}
     assert all(f in options.FORMAT_HELP for f in log_formats())
     # `export --format` is the output format of a trajectory, not a log format

@@ -124,6 +124,8 @@ def test_events_are_those_mbcd_detect_finds(d, full):
     assert s["runs"][1]["detection"]["detected"] is False
     html = (d / "rep" / "report.html").read_text()
     assert f"collision detected at t = {hit['first_time']:.4f} s" in html and "no collision detected" in html
+    ev = hit["events"][0]  # the event's row: its time and its 1-based joints, as mbcd detect prints them
+    assert f"<td>1</td><td>{ev['time']:.4g}</td><td>{' '.join(map(str, ev['joints']))}</td>" in html
 
 
 def test_html_embeds_every_figure(d, full):

@@ -102,7 +102,7 @@ def torque_overlay_figure(t, measured, predicted: dict, title="Measured vs predi
     for j, ax in enumerate(axes):
         ax.plot(t, measured[:, j], lw=0.6, label="measured", color="0.5")
         for k, (name, pred) in enumerate(predicted.items()):
-            ax.plot(t, pred[:, j], lw=0.8, label=name, color=f"C{(k + 3) % 10}")
+            ax.plot(t, pred[:, j], lw=0.8, label=name, color=f"C{(k + 3) % 10}", zorder=3 + len(predicted) - k)
         ax.set_ylabel(f"τ{j + 1}, N·m")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, ncol=2)
@@ -120,7 +120,8 @@ def residual_figure(t, residuals: dict, title="Torque residual (predicted - meas
     for j, ax in enumerate(axes):
         for k, (name, r) in enumerate(residuals.items()):
             rms = float(np.sqrt(np.mean(np.asarray(r)[:, j] ** 2)))
-            ax.plot(t, r[:, j], lw=0.6, color=f"C{(k + 3) % 10}", label=f"{name} (RMS {rms:.3g})")
+            ax.plot(t, r[:, j], lw=0.6, color=f"C{(k + 3) % 10}", label=f"{name} (RMS {rms:.3g})",
+                    zorder=3 + len(residuals) - k)  # the first (the report's) model on top
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_ylabel(f"Δτ{j + 1}, N·m")
         ax.grid(alpha=0.3)

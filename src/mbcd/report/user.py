@@ -143,12 +143,15 @@ def _detection(rep, data) -> None:
                   f"{data.models[0].path}, exactly as `mbcd detect` does (times in the log's own clock).")
     for r in data.runs:
         s = r.detection.summary()
-        ev = s["events"]
-        rep.table(["event", "time, s", "joints"] + (["channel"] if "channel" in s else []),
-                  [[k + 1, e["time"], " ".join(str(j + 1) for j in e["joints"])]
-                   + ([r.detection.outcome.names[e["channel"]]] if "channel" in s else []) for k, e in enumerate(ev)],
-                  caption=f"{r.data}: " + (f"collision detected at t = {s['first_time']:.4f} s" if s["detected"]
-                                           else "no collision detected"))
+        if not s["detected"]:
+            rep.paragraph(f"{r.data}: no collision detected.")
+        else:
+            multi = "channel" in s
+            rep.table(["event", "time, s", "joints"] + (["channel"] if multi else []),
+                      [[k + 1, e["time"], " ".join(map(str, e["joints"]))]
+                       + ([r.detection.outcome.names[e["channel"]]] if multi else [])
+                       for k, e in enumerate(s["events"])],
+                      caption=f"{r.data}: collision detected at t = {s['first_time']:.4f} s")
         est, bounds, events, title = r.detection_plot
         log = r.detection.log
         rep.figure(plot_detection(log.t, est, bounds, events, collision=log.collision, title=title),
