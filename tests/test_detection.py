@@ -181,6 +181,57 @@ def test_multi_channel_first_fires():
     assert r.channel_times[0] == pytest.approx(t[k0 + 200]) and r.channel_times[1] == pytest.approx(t[kf])
 
 
+def _mixed_channels(n=2):
+    """A time-varying channel (+-2 N*m, widening 4 N*m*s/rad |qd|) and a standstill channel
+    (motion bounds +-5, rest band 0.5 around the settled estimate, rest while |qd| <= 0.01)."""
+    from mbcd.detection.multi import MultiThresholds
+    from mbcd.detection.standstill import StandstillThresholds
+
+    coef = np.zeros((3, n))
+    coef[0] = 4.0
+    tv = TimeVaryingThresholds(np.full(n, -2.0), np.full(n, 2.0), coef, coef)
+    motion = TimeVaryingThresholds(np.full(n, -5.0), np.full(n, 5.0), np.zeros((3, n)), np.zeros((3, n)))
+    ss = StandstillThresholds(motion, np.full(n, 0.5), rest_velocity=0.01, settle_time=0.1, startup_time=0.1,
+                              drift_time=np.inf, min_duration=2)
+    return tv, ss, MultiThresholds([tv, ss], ["tv", "standstill"])
+
+
+def test_multi_standstill_and_time_varying_fused_in_core():
+    """Any channel mix runs in the one C++ fused detector: the first event is the earliest
+    channel's (its sample and index, as the channels run alone give it), and with rearm one
+    excursion seen by both channels is one event (run alone, each channel counts it)."""
+    tv, ss, multi = _mixed_channels()
+    N = 1500
+    t = 10.0 + 0.01 * np.arange(N)
+    qd = np.zeros((N, 2))
+    qd[600:900, 0] = 0.5                        # a motion between two holds
+    qdd = causal_acceleration(t, qd)
+    x = np.zeros((N, 2))
+    x[:600, 1] = 0.4                            # held friction; the rest band is 0.4 +- 0.5
+    x[300:320, 1] = 1.2                         # a light push at rest: standstill channel only
+    x[700:720, 0] = 4.5                         # in motion: beyond the time-varying band (4) only
+    x[1200:1230, 1] = 6.0                       # a hard push: both channels
+    for rearm in (False, True):
+        r = multi.detect([x, x], t, qd=qd, qdd=qdd, rearm=rearm)
+        alone = [c.detect(x, t, qd=qd, qdd=qdd, rearm=rearm) for c in (tv, ss)]
+        first = min((a.events[0].time, k) for k, a in enumerate(alone) if a.events)
+        assert (r.events[0].time, r.events[0].channel) == first
+        assert r.events[0].sample == 301 and r.events[0].channel == 1  # min_duration 2
+        np.testing.assert_allclose(r.channel_times, [alone[0].first_time, alone[1].first_time])
+        if rearm:
+            assert [(e.sample, e.channel) for e in r.events] == [(301, 1), (700, 0), (1200, 0)]
+            assert [e.sample for e in alone[0].events] == [700, 1200]
+            assert [e.sample for e in alone[1].events] == [301, 1201]  # the hard push counted by both alone
+    # a standstill channel needs the motion; one that watches the command needs the command
+    with pytest.raises(InputError, match="qd and qdd"):
+        multi.detect([x, x], t)
+    ss.command_tolerance = np.full(2, 0.1)
+    with pytest.raises(InputError, match="command"):
+        multi.detect([x, x], t, qd=qd, qdd=qdd)
+    r = multi.detect([x, x], t, qd=qd, qdd=qdd, command=np.zeros((N, 2)), rearm=True)
+    assert [(e.sample, e.channel) for e in r.events] == [(301, 1), (700, 0), (1200, 0)]
+
+
 def test_band_pass_matches_scipy_and_removes_slow_motion():
     sp = pytest.importorskip("scipy.signal")
     fs = 500.0

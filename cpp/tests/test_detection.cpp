@@ -1,10 +1,15 @@
 // C++ unit test of the detectors (paper sections 2.3, 3.4): synthetic tau_d streams with
-// known crossing samples, min_duration, latching, reset, OR-fusion, time-varying bounds,
-// the bilinear band-pass against its analytic gain, and no heap allocation in step().
+// known crossing samples, min_duration, latching, reset, OR-fusion (time-varying and
+// standstill channels in one MultiDetector: the earlier channel's sample, one event per
+// fused excursion with rearm, a single channel equal to the bare detector, batch = step),
+// time-varying bounds, the bilinear band-pass against its analytic gain, and no heap
+// allocation in step().
 #include <Eigen/Dense>
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "alloc_counter.hpp"
@@ -117,13 +122,231 @@ void test_batch_rearm() {
   }
 }
 
+// A standstill channel for the 3-joint streams: motion bounds +-5 N*m, rest band 0.5 N*m,
+// at rest while |qd| <= 0.01 rad/s, baseline captured 0.1 s after a stop (no drift tracking).
+mbcd::StandstillConfig standstill_channel(int min_duration) {
+  mbcd::StaticThresholdConfig s;
+  s.lower = Eigen::Vector3d::Constant(-5.0);
+  s.upper = Eigen::Vector3d::Constant(5.0);
+  mbcd::StandstillConfig c;
+  c.motion = mbcd::TimeVaryingThresholdConfig::from_static(s);
+  c.rest_bound = Eigen::Vector3d::Constant(0.5);
+  c.rest_velocity = 0.01;
+  c.settle_time = 0.1;
+  c.startup_time = 0.1;
+  c.drift_time = std::numeric_limits<double>::infinity();
+  c.min_duration = min_duration;
+  return c;
+}
+
+// A time-varying channel: +-2 N*m at rest, widening by 4 N*m*s/rad * |qd|.
+mbcd::TimeVaryingThresholdConfig tv_channel() {
+  mbcd::TimeVaryingThresholdConfig tv = mbcd::TimeVaryingThresholdConfig::from_static(make_static(1));
+  tv.lower0 = Eigen::Vector3d::Constant(-2.0);
+  tv.upper0 = Eigen::Vector3d::Constant(2.0);
+  tv.upper_qd = Eigen::Vector3d::Constant(4.0);
+  tv.lower_qd = Eigen::Vector3d::Constant(4.0);
+  return tv;
+}
+
+bool same_event(const mbcd::DetectionEvent& a, const mbcd::DetectionEvent& b) {
+  auto same = [](const Eigen::VectorXd& x, const Eigen::VectorXd& y) {
+    for (Eigen::Index i = 0; i < x.size(); ++i)
+      if (!(x[i] == y[i] || (std::isnan(x[i]) && std::isnan(y[i])))) return false;
+    return x.size() == y.size();
+  };
+  return a.detected == b.detected && (a.time == b.time || (std::isnan(a.time) && std::isnan(b.time))) &&
+         a.sample == b.sample && a.first_joint == b.first_joint && a.channel == b.channel &&
+         same(a.joint_time, b.joint_time) && a.sign == b.sign && same(a.value, b.value) && same(a.bound, b.bound);
+}
+
+// A standstill channel and a time-varying channel in one fused detector: whichever fires first
+// gives the event, at its own sample. On a still arm a 1 N*m push is inside the time-varying
+// band (+-2) and beyond the rest band (baseline 0.5 + 0.5): the standstill channel (1) fires at
+// the push's first sample. In motion (qd = 0.5: the time-varying band is +-4, the standstill
+// channel uses its motion bounds +-5) a ramp crosses 4 first: the time-varying channel (0).
+void test_multi_standstill_and_time_varying() {
+  mbcd::MultiDetector det({mbcd::StandstillConfig::from_time_varying(tv_channel()), standstill_channel(1)});
+  CHECK(det.channels() == 2 && det.nv() == 3 && !det.uses_command());
+  Eigen::MatrixXd rows(2, 3);
+  Eigen::Vector3d qd = Eigen::Vector3d::Zero(), qdd = Eigen::Vector3d::Zero();
+  const double dt = 0.01;
+  int fired = -1;
+  for (int k = 0; k < 100; ++k) {
+    rows.setZero();
+    rows(0, 1) = rows(1, 1) = 0.5 + (k >= 40 ? 1.0 : 0.0);  // held friction 0.5, push from k = 40
+    const DetectionStatus s = det.step(rows, qd, qdd, k * dt);
+    if (s == DetectionStatus::kDetected) fired = k;
+    if (k < 40) CHECK(s == DetectionStatus::kClear);
+    if (k > 40) CHECK(s == DetectionStatus::kLatched);
+  }
+  CHECK(fired == 40);
+  CHECK(det.event().channel == 1 && det.event().first_joint == 1 && det.event().sample == 40);
+  CHECK_NEAR(det.event().time, 0.40, 1e-12);
+  CHECK_NEAR(det.event().bound[1], 1.0, 1e-12);  // baseline 0.5 + rest band 0.5
+  CHECK(std::isnan(det.channel_time(0)));        // 1.5 N*m stays inside the time-varying band
+  CHECK(det.channel(1).mode() == mbcd::StandstillMode::kRest);
+
+  det.reset();
+  qd.setConstant(0.5);
+  fired = -1;
+  for (int k = 0; k < 100; ++k) {
+    rows.setZero();
+    rows(0, 2) = rows(1, 2) = 0.1 * k + 0.05;  // beyond 4 from k = 40, beyond 5 from k = 50
+    if (det.step(rows, qd, qdd, k * dt) == DetectionStatus::kDetected) fired = k;
+  }
+  CHECK(fired == 40);
+  CHECK(det.event().channel == 0 && det.event().first_joint == 2);
+  CHECK_NEAR(det.channel_time(0), 0.40, 1e-12);
+  CHECK_NEAR(det.channel_time(1), 0.50, 1e-12);  // recorded after the fused latch
+  CHECK_NEAR(det.event().time, 0.40, 1e-12);     // the fused event keeps its own time
+}
+
+// With rearm, one excursion seen by both channels is one event of the fused detector (two
+// separate detectors would count it twice); the next excursion is the next event.
+void test_multi_rearm_one_event_per_excursion() {
+  const int N = 300;
+  const double dt = 0.01;
+  Eigen::VectorXd t(N);
+  Eigen::MatrixXd X = Eigen::MatrixXd::Zero(N, 3), V = X, A = X;
+  for (int k = 0; k < N; ++k) t[k] = k * dt;
+  for (int k = 50; k < 70; ++k) X(k, 0) = 6.0;    // beyond both channels' bounds
+  for (int k = 200; k < 215; ++k) X(k, 2) = -7.0;  // and again, on another joint
+  X(60, 1) = std::numeric_limits<double>::quiet_NaN();  // a held sample inside the excursion
+  mbcd::MultiDetector det({mbcd::StandstillConfig::from_time_varying(tv_channel()), standstill_channel(2)});
+  auto ev = mbcd::run_detector(det, {X, X}, V, A, Eigen::MatrixXd(), t, true);
+  CHECK(ev.size() == 2);
+  if (ev.size() == 2) {
+    CHECK(ev[0].sample == 50 && ev[0].channel == 0 && ev[0].first_joint == 0);
+    CHECK(ev[1].sample == 200 && ev[1].channel == 0 && ev[1].first_joint == 2 && ev[1].sign[2] == -1);
+    CHECK_NEAR(ev[1].time, 2.0, 1e-12);
+  }
+  // each channel by itself sees both excursions: four events in all
+  std::size_t separate = 0;
+  for (const auto& c : {mbcd::StandstillConfig::from_time_varying(tv_channel()), standstill_channel(2)}) {
+    mbcd::StandstillDetector d(c);
+    separate += mbcd::run_detector(d, X, V, A, Eigen::MatrixXd(), t, true).size();
+  }
+  CHECK(separate == 4);
+  // latching: one event, and both channels' firing times
+  auto once = mbcd::run_detector(det, {X, X}, V, A, Eigen::MatrixXd(), t, false);
+  CHECK(once.size() == 1 && once[0].sample == 50);
+  CHECK_NEAR(det.channel_time(0), 0.50, 1e-12);
+  CHECK_NEAR(det.channel_time(1), 0.51, 1e-12);  // min_duration 2
+  // the sizes are checked, naming the input
+  bool threw = false;
+  try {
+    mbcd::run_detector(det, {X, Eigen::MatrixXd(X.topRows(N - 1))}, V, A, Eigen::MatrixXd(), t, true);
+  } catch (const std::invalid_argument& e) {
+    threw = std::string(e.what()).find("tau_d of channel 1") != std::string::npos;
+  }
+  CHECK(threw);
+}
+
+// One channel: the fused detector is the bare StandstillDetector, sample by sample (status,
+// event, bounds) and in the batch run, with a command, rests, motion and non-finite samples;
+// and the batch run equals stepping the fused detector by hand with the same rearm rule.
+void test_multi_single_channel_equals_bare() {
+  mbcd::StandstillConfig c = standstill_channel(2);
+  c.command_tolerance = Eigen::Vector3d::Constant(0.2);
+  c.drift_time = 1.5;
+  for (const auto& cfg : {c, mbcd::StandstillConfig::from_time_varying(tv_channel())}) {
+    const int N = 1500;
+    const double dt = 0.01;
+    Eigen::VectorXd t(N);
+    Eigen::MatrixXd X(N, 3), V = Eigen::MatrixXd::Zero(N, 3), A = V, C = V;
+    for (int k = 0; k < N; ++k) {
+      t[k] = k * dt;
+      const bool moving = (k / 200) % 2 == 1;
+      V(k, 0) = moving ? 0.3 * std::sin(0.05 * k) : 0.0;
+      A(k, 0) = moving ? 0.015 * std::cos(0.05 * k) : 0.0;
+      C(k, 1) = (k / 330) * 0.5;  // command steps while at rest
+      X(k, 0) = 1.0 + 2.5 * std::sin(0.021 * k);
+      X(k, 1) = (k % 97 < 3) ? 0.9 : 0.1 * std::cos(0.013 * k);  // short pushes beyond the rest band
+      X(k, 2) = (k > 1100 && k < 1130) ? 6.0 : 0.0;
+    }
+    X(333, 0) = std::numeric_limits<double>::quiet_NaN();
+    V(707, 2) = std::numeric_limits<double>::infinity();
+    mbcd::StandstillDetector bare(cfg);
+    mbcd::MultiDetector multi({cfg});
+    Eigen::MatrixXd row(1, 3);
+    Eigen::Vector3d x, v, a, cmd;
+    bool all_same = true;
+    int events = 0;
+    for (int k = 0; k < N; ++k) {
+      x = X.row(k).transpose();
+      row.row(0) = x.transpose();
+      v = V.row(k).transpose();
+      a = A.row(k).transpose();
+      cmd = C.row(k).transpose();
+      const DetectionStatus sb = bare.step(x, v, a, cmd, t[k]);
+      const DetectionStatus sm = multi.step(row, v, a, cmd, t[k]);
+      all_same = all_same && sb == sm && same_event(bare.event(), multi.event()) &&
+                 multi.channel(0).upper() == bare.upper() && multi.any_beyond() == bare.any_beyond();
+      if (sb == DetectionStatus::kDetected) ++events;
+      if (k % 300 == 299) {
+        bare.reset();
+        multi.reset();
+      }
+    }
+    CHECK(all_same);
+    CHECK(events >= 3);
+    for (bool rearm : {false, true}) {
+      auto eb = mbcd::run_detector(bare, X, V, A, C, t, rearm);
+      auto em = mbcd::run_detector(multi, {X}, V, A, C, t, rearm);
+      CHECK(eb.size() == em.size() && !eb.empty());
+      for (std::size_t i = 0; i < std::min(eb.size(), em.size()); ++i) CHECK(same_event(eb[i], em[i]));
+      if (!rearm) continue;
+      // batch = step: the rearm rule of run_loop by hand
+      std::vector<mbcd::DetectionEvent> by_hand;
+      multi.reset();
+      long offset = 0;
+      bool waiting = false;
+      for (int k = 0; k < N; ++k) {
+        row.row(0) = X.row(k);
+        v = V.row(k).transpose();
+        a = A.row(k).transpose();
+        cmd = C.row(k).transpose();
+        const DetectionStatus s = multi.step(row, v, a, cmd, t[k]);
+        if (waiting) {
+          by_hand.back() = multi.event();
+          by_hand.back().sample += offset;
+          if (s != DetectionStatus::kHeldNonFinite && !multi.any_beyond()) {
+            multi.reset();
+            offset = k + 1;
+            waiting = false;
+          }
+        } else if (s == DetectionStatus::kDetected) {
+          by_hand.push_back(multi.event());
+          by_hand.back().sample += offset;
+          waiting = true;
+        }
+      }
+      CHECK(by_hand.size() == em.size());
+      for (std::size_t i = 0; i < std::min(by_hand.size(), em.size()); ++i) CHECK(same_event(by_hand[i], em[i]));
+    }
+  }
+  // a config that watches the command needs one in the batch run
+  bool threw = false;
+  try {
+    mbcd::MultiDetector det({mbcd::StandstillConfig::from_time_varying(tv_channel()), c});
+    CHECK(det.uses_command());
+    Eigen::MatrixXd Z = Eigen::MatrixXd::Zero(4, 3);
+    mbcd::run_detector(det, {Z, Z}, Z, Z, Eigen::MatrixXd(), Eigen::VectorXd::LinSpaced(4, 0, 3), false);
+  } catch (const std::invalid_argument& e) {
+    threw = std::string(e.what()).find("command") != std::string::npos;
+  }
+  CHECK(threw);
+}
+
 void test_multi_first_channel() {
   // channel 0: wide bounds (slow observer), channel 1: tight bounds (fast observer)
   mbcd::StaticThresholdConfig wide = make_static(1), tight = make_static(2);
   wide.lower *= 3.0;
   wide.upper *= 3.0;
-  std::vector<mbcd::TimeVaryingThresholdConfig> ch = {mbcd::TimeVaryingThresholdConfig::from_static(wide),
-                                                      mbcd::TimeVaryingThresholdConfig::from_static(tight)};
+  std::vector<mbcd::StandstillConfig> ch = {
+      mbcd::StandstillConfig::from_time_varying(mbcd::TimeVaryingThresholdConfig::from_static(wide)),
+      mbcd::StandstillConfig::from_time_varying(mbcd::TimeVaryingThresholdConfig::from_static(tight))};
   mbcd::MultiDetector det(ch);
   Eigen::MatrixXd rows = Eigen::MatrixXd::Zero(2, 3);
   Eigen::Vector3d qd = Eigen::Vector3d::Constant(1.0), qdd = Eigen::Vector3d::Zero();
@@ -244,18 +467,31 @@ void test_no_allocation() {
   tv.upper_qd = Eigen::Vector3d(1, 1, 1);
   tv.lower_reversal = Eigen::Vector3d(1, 1, 1);
   mbcd::TimeVaryingThresholdDetector tdet(tv);
-  mbcd::MultiDetector mdet({tv, mbcd::TimeVaryingThresholdConfig::from_static(make_static(3))});
+  mbcd::StandstillConfig rest = standstill_channel(3);
+  rest.command_tolerance = Eigen::Vector3d(0.1, 0.1, 0.1);
+  rest.drift_time = 2.0;
+  mbcd::MultiDetector mdet({mbcd::StandstillConfig::from_time_varying(tv),
+                            mbcd::StandstillConfig::from_time_varying(mbcd::TimeVaryingThresholdConfig::from_static(
+                                make_static(3))),
+                            rest});
   mbcd::BiquadFilter f(mbcd::BiquadConfig::band_pass(1.0, 30.0, 500.0), 3);
-  Eigen::Vector3d x, qd(0.1, -0.2, 0.0), qdd(1, 2, 3);
-  Eigen::MatrixXd rows(2, 3);
+  Eigen::Vector3d x, qd(0.1, -0.2, 0.0), qdd(1, 2, 3), cmd;
+  Eigen::MatrixXd rows(3, 3);
   const long long before = mbcd_test::allocations();
   for (int k = 0; k < 500; ++k) {
     x << std::sin(0.05 * k) * 4, std::cos(0.03 * k) * 4, (k % 50 == 0 ? 10.0 : 0.0);
+    qd << ((k / 120) % 2 ? 0.1 : 0.0), 0.0, 0.0;  // the standstill channel moves, settles, rests
+    cmd << (k / 170) * 1.0, 0.0, 0.0;
     sdet.step(x, k * 0.002);
     tdet.step(x, qd, qdd, k * 0.002);
     rows.row(0) = x.transpose();
     rows.row(1) = f.step(x).transpose();
-    mdet.step(rows, qd, qdd, k * 0.002);
+    rows.row(2) = 0.1 * x.transpose();
+    if (k % 2) {
+      mdet.step(rows, qd, qdd, cmd, k * 0.002);
+    } else {
+      mdet.step(rows, qd, qdd, k * 0.002);
+    }
     if (k % 100 == 99) {
       sdet.reset();
       tdet.reset();
@@ -274,6 +510,9 @@ int main() {
   test_non_finite_held();
   test_batch_rearm();
   test_multi_first_channel();
+  test_multi_standstill_and_time_varying();
+  test_multi_rearm_one_event_per_excursion();
+  test_multi_single_channel_equals_bare();
   test_time_varying();
   test_band_pass_gain();
   test_no_allocation();

@@ -1,12 +1,38 @@
-// The batch loop shared by the detectors' run_detector(): latching or re-arming after each
-// excursion (threshold.hpp). Internal to the core.
+// The batch loop shared by the detectors' run_detector(): the size checks of its inputs and
+// latching or re-arming after each excursion (threshold.hpp). Internal to the core.
 #pragma once
 
+#include <stdexcept>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "mbcd/detection/threshold.hpp"
 
 namespace mbcd::detail {
+
+/// A batch input named as the error message names it ("tau_d", "qd", "tau_d of channel 2").
+using NamedStream = std::pair<std::string, const ConstMatrixRef*>;
+
+/// The size checks of every batch run: each stream N x n (one row per sample of t, one column
+/// per joint); `command` (may be null) N x n, or empty, which only a detector that does not
+/// use a command accepts. Throws std::invalid_argument naming the first bad input.
+inline void check_streams(int n, Eigen::Index N, const std::vector<NamedStream>& streams,
+                          const ConstMatrixRef* command = nullptr, bool uses_command = false) {
+  auto check = [&](const ConstMatrixRef& m, const std::string& name) {
+    if (m.cols() != n || m.rows() != N) {
+      throw std::invalid_argument(name + " is " + std::to_string(m.rows()) + " x " + std::to_string(m.cols()) +
+                                  "; expected " + std::to_string(N) + " x " + std::to_string(n) +
+                                  " (one row per sample of t, one column per joint)");
+    }
+  };
+  for (const auto& s : streams) check(*s.second, s.first);
+  if (command != nullptr && command->size() != 0) {
+    check(*command, "command");
+  } else if (uses_command) {
+    throw std::invalid_argument("the detector uses a command signal (command_tolerance is set) but the run has none");
+  }
+}
 
 template <class StepFn, class ResetFn, class BeyondFn, class EventFn>
 inline std::vector<DetectionEvent> run_loop(Eigen::Index N, StepFn step, ResetFn reset, BeyondFn beyond, EventFn event,

@@ -153,32 +153,12 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
   return status_;
 }
 
-namespace {
-void check_run(int n, const ConstMatrixRef& tau_d, const ConstMatrixRef& qd, const ConstMatrixRef& qdd,
-               const ConstMatrixRef& command, const ConstVectorRef& t, bool uses_command) {
-  auto check = [&](const ConstMatrixRef& m, const char* name) {
-    if (m.cols() != n || m.rows() != t.size()) {
-      throw std::invalid_argument(std::string(name) + " is " + std::to_string(m.rows()) + " x " +
-                                  std::to_string(m.cols()) + "; expected " + std::to_string(t.size()) + " x " +
-                                  std::to_string(n) + " (one row per sample of t, one column per joint)");
-    }
-  };
-  check(tau_d, "tau_d");
-  check(qd, "qd");
-  check(qdd, "qdd");
-  if (command.size() != 0) {
-    check(command, "command");
-  } else if (uses_command) {
-    throw std::invalid_argument("the standstill config uses a command signal but the run has none");
-  }
-}
-}  // namespace
-
 std::vector<DetectionEvent> run_detector(StandstillDetector& det, const ConstMatrixRef& tau_d,
                                          const ConstMatrixRef& qd, const ConstMatrixRef& qdd,
                                          const ConstMatrixRef& command, const ConstVectorRef& t, bool rearm) {
   const int n = det.nv();
-  check_run(n, tau_d, qd, qdd, command, t, det.config().uses_command());
+  detail::check_streams(n, t.size(), {{"tau_d", &tau_d}, {"qd", &qd}, {"qdd", &qdd}}, &command,
+                        det.config().uses_command());
   Vector row(n), v(n), a(n), c(command.size() ? n : 0);
   return detail::run_loop(
       tau_d.rows(),
@@ -196,7 +176,8 @@ void trace_standstill(StandstillDetector& det, const ConstMatrixRef& tau_d, cons
                       const ConstMatrixRef& qdd, const ConstMatrixRef& command, const ConstVectorRef& t,
                       MatrixRef lower, MatrixRef upper, MatrixRef baseline, Eigen::Ref<Eigen::VectorXi> mode) {
   const int n = det.nv();
-  check_run(n, tau_d, qd, qdd, command, t, det.config().uses_command());
+  detail::check_streams(n, t.size(), {{"tau_d", &tau_d}, {"qd", &qd}, {"qdd", &qdd}}, &command,
+                        det.config().uses_command());
   if (lower.rows() != t.size() || upper.rows() != t.size() || baseline.rows() != t.size() || lower.cols() != n ||
       upper.cols() != n || baseline.cols() != n || mode.size() != t.size()) {
     throw std::invalid_argument("trace_standstill: lower, upper, baseline must be N x n and mode N");

@@ -214,14 +214,7 @@ void TimeVaryingThresholdDetector::reset() noexcept {
 
 std::vector<DetectionEvent> run_detector(StaticThresholdDetector& det, const ConstMatrixRef& tau_d,
                                          const ConstVectorRef& t, bool rearm) {
-  if (tau_d.cols() != det.nv()) {
-    throw std::invalid_argument("tau_d has " + std::to_string(tau_d.cols()) + " columns; expected " +
-                                std::to_string(det.nv()) + " (one per joint)");
-  }
-  if (tau_d.rows() != t.size()) {
-    throw std::invalid_argument("tau_d has " + std::to_string(tau_d.rows()) + " rows but t has " +
-                                std::to_string(t.size()) + " samples");
-  }
+  detail::check_streams(det.nv(), t.size(), {{"tau_d", &tau_d}});
   Vector row(det.nv());
   return detail::run_loop(
       tau_d.rows(),
@@ -235,17 +228,8 @@ std::vector<DetectionEvent> run_detector(StaticThresholdDetector& det, const Con
 std::vector<DetectionEvent> run_detector(TimeVaryingThresholdDetector& det, const ConstMatrixRef& tau_d,
                                          const ConstMatrixRef& qd, const ConstMatrixRef& qdd,
                                          const ConstVectorRef& t, bool rearm) {
-  const auto n = det.nv();
-  auto check = [&](const ConstMatrixRef& m, const char* name) {
-    if (m.cols() != n || m.rows() != t.size()) {
-      throw std::invalid_argument(std::string(name) + " is " + std::to_string(m.rows()) + " x " +
-                                  std::to_string(m.cols()) + "; expected " + std::to_string(t.size()) + " x " +
-                                  std::to_string(n) + " (one row per sample of t, one column per joint)");
-    }
-  };
-  check(tau_d, "tau_d");
-  check(qd, "qd");
-  check(qdd, "qdd");
+  const int n = det.nv();
+  detail::check_streams(n, t.size(), {{"tau_d", &tau_d}, {"qd", &qd}, {"qdd", &qdd}});
   Vector row(n), v(n), a(n);
   return detail::run_loop(
       tau_d.rows(),

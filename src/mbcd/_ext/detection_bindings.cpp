@@ -1,5 +1,6 @@
 // Bindings of the detectors (paper sections 2.3, 3.4): static and time-varying threshold
-// detectors, OR-fusion of several channels, and the 2nd-order IIR (band-pass) filter.
+// detectors, OR-fusion of several channels (any mix of static, time-varying and
+// standstill-aware), and the 2nd-order IIR (band-pass) filter.
 // Per-sample and batch calls; batch loops run in C++ with the GIL released.
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
@@ -12,6 +13,7 @@
 #include "events.hpp"
 #include "mbcd/detection/filter.hpp"
 #include "mbcd/detection/multi.hpp"
+#include "mbcd/detection/standstill.hpp"
 #include "mbcd/detection/threshold.hpp"
 
 namespace nb = nanobind;
@@ -24,17 +26,30 @@ namespace {
 
 using CVec = Eigen::Ref<const Eigen::VectorXd>;
 using OptVec = std::optional<Eigen::VectorXd>;
-using TimesIn = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using OptRows = std::optional<RowsIn>;
+using mbcd::py::times;
+using mbcd::py::TimesIn;
 
+// A channel of the fused detector from a bound detector object: a StandstillDetector's config
+// as it is; a time-varying or static detector as a standstill config that is never at rest
+// (StandstillConfig::from_time_varying: the same decisions).
+mbcd::StandstillConfig channel_config(const nb::handle& c, std::size_t k) {
+  if (nb::isinstance<mbcd::StandstillDetector>(c)) return nb::cast<const mbcd::StandstillDetector&>(c).config();
+  if (nb::isinstance<mbcd::TimeVaryingThresholdDetector>(c))
+    return mbcd::StandstillConfig::from_time_varying(nb::cast<const mbcd::TimeVaryingThresholdDetector&>(c).config());
+  if (nb::isinstance<mbcd::StaticThresholdDetector>(c))
+    return mbcd::StandstillConfig::from_time_varying(
+        mbcd::TimeVaryingThresholdConfig::from_static(nb::cast<const mbcd::StaticThresholdDetector&>(c).config()));
+  throw nb::type_error(("channel " + std::to_string(k) + " is a " + nb::type_name(c.type()).c_str() +
+                        "; expected a StandstillDetector, TimeVaryingThresholdDetector or StaticThresholdDetector")
+                           .c_str());
+}
 
-
-Eigen::Map<const Eigen::VectorXd> times(const TimesIn& t, std::size_t rows) {
-  if (t.shape(0) != rows) {
-    throw nb::value_error(("t has " + std::to_string(t.shape(0)) + " samples but tau_d has " + std::to_string(rows) +
-                           " rows")
-                              .c_str());
+void need_command(const mbcd::MultiDetector& d, bool given) {
+  if (d.uses_command() && !given) {
+    throw nb::value_error("a standstill channel of this detector uses a command signal (command_tolerance is set); "
+                          "pass command");
   }
-  return Eigen::Map<const Eigen::VectorXd>(t.data(), static_cast<Eigen::Index>(t.shape(0)));
 }
 
 Eigen::VectorXd opt(const OptVec& v) { return v ? *v : Eigen::VectorXd(); }
@@ -167,18 +182,22 @@ void bind_detection(nb::module_& m) {
            },
            "tau_d"_a, "qd"_a, "qdd"_a, "t"_a, "rearm"_a = false);
 
-  nb::class_<mbcd::MultiDetector>(m, "MultiDetector",
-                                  "OR-fusion of several channels (section 3.4), each a TimeVaryingThresholdDetector "
-                                  "configuration; the event's 'channel' is the channel that fired first.")
+  nb::class_<mbcd::MultiDetector>(
+      m, "MultiDetector",
+      "OR-fusion of several channels (section 3.4). Each channel is given as a detector object: a "
+      "StandstillDetector, or a TimeVaryingThresholdDetector / StaticThresholdDetector (run as a standstill "
+      "detector that is never at rest: the same decisions). The event's 'channel' is the channel that fired "
+      "first; with rearm, one event per excursion of the fused detector.")
       .def("__init__",
-           [](mbcd::MultiDetector* self, const std::vector<const mbcd::TimeVaryingThresholdDetector*>& channels) {
-             std::vector<mbcd::TimeVaryingThresholdConfig> cfg;
-             for (auto* c : channels) cfg.push_back(c->config());
+           [](mbcd::MultiDetector* self, const std::vector<nb::object>& channels) {
+             std::vector<mbcd::StandstillConfig> cfg;
+             for (std::size_t k = 0; k < channels.size(); ++k) cfg.push_back(channel_config(channels[k], k));
              new (self) mbcd::MultiDetector(cfg);
            },
            "channels"_a)
       .def("step",
-           [](mbcd::MultiDetector& d, const RowsIn& tau_d, const CVec& qd, const CVec& qdd, double t) {
+           [](mbcd::MultiDetector& d, const RowsIn& tau_d, const CVec& qd, const CVec& qdd, double t,
+              const OptVec& command) {
              if (static_cast<int>(tau_d.shape(0)) != d.channels()) {
                throw nb::value_error(("tau_d has " + std::to_string(tau_d.shape(0)) + " rows; expected one per channel (" +
                                       std::to_string(d.channels()) + ")")
@@ -187,20 +206,39 @@ void bind_detection(nb::module_& m) {
              Eigen::MatrixXd X = mbcd::py::rows(tau_d, static_cast<std::size_t>(d.nv()), "tau_d");
              mbcd::py::check_size(qd.size(), d.nv(), "qd");
              mbcd::py::check_size(qdd.size(), d.nv(), "qdd");
+             need_command(d, command.has_value());
+             if (command) {
+               mbcd::py::check_size(command->size(), d.nv(), "command");
+               return d.step(X, qd, qdd, *command, t);
+             }
              return d.step(X, qd, qdd, t);
            },
-           "tau_d"_a, "qd"_a, "qdd"_a, "t"_a, "tau_d: (K, n) one row per channel, N*m.")
+           "tau_d"_a, "qd"_a, "qdd"_a, "t"_a, "command"_a = nb::none(),
+           "One sample: tau_d (K, n) one row per channel, N*m; qd rad/s, qdd rad/s^2 (n,); t s; command (n,) in "
+           "its own unit (the standstill channels' command, e.g. K * target current N*m).")
       .def("reset", &mbcd::MultiDetector::reset)
       .def_prop_ro("status", &mbcd::MultiDetector::status)
       .def_prop_ro("event", [](const mbcd::MultiDetector& d) { return event_dict(d.event()); })
       .def_prop_ro("channels", &mbcd::MultiDetector::channels)
+      .def_prop_ro("nv", &mbcd::MultiDetector::nv)
+      .def_prop_ro("uses_command", &mbcd::MultiDetector::uses_command)
+      .def_prop_ro("any_beyond", &mbcd::MultiDetector::any_beyond,
+                   "some channel had a joint beyond its bounds at its last valid sample")
       .def("channel_time", [](const mbcd::MultiDetector& d, int k) {
              if (k < 0 || k >= d.channels()) throw nb::index_error("channel index out of range");
              return d.channel_time(k);
-           })
+           }, "k"_a, "s, when channel k fired since the last reset (NaN: not yet)")
+      .def("channel_bounds", [](const mbcd::MultiDetector& d, int k) {
+             if (k < 0 || k >= d.channels()) throw nb::index_error("channel index out of range");
+             return nb::make_tuple(Eigen::VectorXd(d.channel(k).lower()), Eigen::VectorXd(d.channel(k).upper()));
+           }, "k"_a, "(lower, upper) (n,) N*m of channel k at its last valid sample")
+      .def("channel_mode", [](const mbcd::MultiDetector& d, int k) {
+             if (k < 0 || k >= d.channels()) throw nb::index_error("channel index out of range");
+             return d.channel(k).mode();
+           }, "k"_a, "the standstill phase of channel k (a static / time-varying channel is always MOVING)")
       .def("run",
            [](mbcd::MultiDetector& d, const std::vector<RowsIn>& tau_d, const RowsIn& qd, const RowsIn& qdd,
-              const TimesIn& t, bool rearm) {
+              const TimesIn& t, const OptRows& command, bool rearm) {
              const std::size_t n = static_cast<std::size_t>(d.nv());
              std::vector<Eigen::MatrixXd> X;
              for (const auto& a : tau_d) {
@@ -208,17 +246,23 @@ void bind_detection(nb::module_& m) {
                X.emplace_back(mbcd::py::rows(a, n, "tau_d"));
              }
              mbcd::py::same_rows(qd, qdd, "qd", "qdd");
-             Eigen::MatrixXd V = mbcd::py::rows(qd, n, "qd"), A = mbcd::py::rows(qdd, n, "qdd");
+             Eigen::MatrixXd V = mbcd::py::rows(qd, n, "qd"), A = mbcd::py::rows(qdd, n, "qdd"), C;
+             need_command(d, command.has_value());
+             if (command) {
+               mbcd::py::same_rows(qd, *command, "qd", "command");
+               C = mbcd::py::rows(*command, n, "command");
+             }
              auto T = times(t, qd.shape(0));
              std::vector<mbcd::DetectionEvent> ev;
              {
                nb::gil_scoped_release release;
-               ev = mbcd::run_detector(d, X, V, A, T, rearm);
+               ev = mbcd::run_detector(d, X, V, A, C, T, rearm);
              }
              return event_list(ev);
            },
-           "tau_d"_a, "qd"_a, "qdd"_a, "t"_a, "rearm"_a = false,
-           "tau_d: list of K (N, n) streams N*m; qd, qdd (N, n); t (N,) s.");
+           "tau_d"_a, "qd"_a, "qdd"_a, "t"_a, "command"_a = nb::none(), "rearm"_a = false,
+           "Batch run from a reset state: tau_d list of K (N, n) streams N*m; qd, qdd (N, n); t (N,) s; command "
+           "(N, n) or None; list of event dicts. rearm=True: one event per excursion of the fused detector.");
 
   nb::enum_<mbcd::FilterKind>(m, "FilterKind")
       .value("LOW_PASS", mbcd::FilterKind::kLowPass)

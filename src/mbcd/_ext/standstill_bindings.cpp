@@ -21,8 +21,7 @@ namespace {
 using CVec = Eigen::Ref<const Eigen::VectorXd>;
 using OptVec = std::optional<Eigen::VectorXd>;
 using OptRows = std::optional<RowsIn>;
-using TimesIn = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-
+using mbcd::py::TimesIn;
 
 struct RunArrays {
   Eigen::MatrixXd X, V, A, C;
@@ -44,12 +43,7 @@ RunArrays run_arrays(const mbcd::StandstillDetector& d, const RowsIn& tau_d, con
   } else if (d.config().uses_command()) {
     throw nb::value_error("this standstill detector uses a command signal (command_tolerance is set); pass command");
   }
-  if (t.shape(0) != tau_d.shape(0)) {
-    throw nb::value_error(("t has " + std::to_string(t.shape(0)) + " samples but tau_d has " +
-                           std::to_string(tau_d.shape(0)) + " rows")
-                              .c_str());
-  }
-  new (&r.T) Eigen::Map<const Eigen::VectorXd>(t.data(), static_cast<Eigen::Index>(t.shape(0)));
+  new (&r.T) Eigen::Map<const Eigen::VectorXd>(mbcd::py::times(t, tau_d.shape(0)));
   return r;
 }
 }  // namespace

@@ -1,7 +1,8 @@
 """Detection results and runs of the C++ detectors (paper section 3.4).
 
 The per-sample detectors live in the C++ core (``mbcd._core.StaticThresholdDetector``,
-``TimeVaryingThresholdDetector``, ``MultiDetector``; cpp/include/mbcd/detection/). This
+``TimeVaryingThresholdDetector``, ``StandstillDetector``, ``MultiDetector``;
+cpp/include/mbcd/detection/). This
 module turns their events into :class:`Event` / :class:`DetectionResult` and runs several
 channels fused by OR (:func:`detect_multi`).
 """
@@ -118,37 +119,46 @@ def causal_acceleration(t, qd) -> np.ndarray:
     return out
 
 
-def detect_multi(channels, t, *, qd=None, qdd=None, rearm: bool = False) -> DetectionResult:
-    """OR-fusion of several channels (section 3.4's conclusion; Haddadin et al. 2008).
+def detect_multi(channels, t, *, qd=None, qdd=None, command=None, rearm: bool = False,
+                 source=None) -> DetectionResult:
+    """OR-fusion of several channels in the C++ ``MultiDetector`` (section 3.4's conclusion;
+    Haddadin et al. 2008), any mix of static, time-varying and standstill-aware channels.
 
     ``channels``: list of ``(thresholds, tau_d)`` with tau_d (N, n) N*m of the observer that
     set those thresholds (each channel's pre-filter is applied). qd (N, n) rad/s and qdd
-    (N, n) rad/s^2 are needed only for time-varying channels (zeros otherwise). The events'
-    ``channel`` is the index of the channel that fired first; ``channel_times`` (K,) s gives
+    (N, n) rad/s^2: needed for time-varying and standstill channels (zeros otherwise);
+    ``command`` (N, n) N*m: the robot's command (:func:`mbcd.detection.standstill.command_signal`),
+    needed when a standstill channel watches it. The events' ``channel`` is the index of the
+    channel that fired first; with ``rearm`` one event per excursion of the fused detector
+    (an excursion seen by several channels is one event). ``channel_times`` (K,) s gives
     when each channel fired during the first event (NaN: never)."""
     from .. import _core
 
     if not channels:
-        raise InputError("no detection channel given")
+        raise InputError("no detection channel given", file=source)
     t = np.ascontiguousarray(np.asarray(t, float).reshape(-1))
     n = channels[0][0].n_joints
     cores, xs = [], []
     for thr, tau_d in channels:
-        x, _ = _prepare(tau_d, t, n)
+        x, _ = _prepare(tau_d, t, n, source)
         xs.append(np.ascontiguousarray(thr.prefilter(x, t)))
         cores.append(thr.channel())
-    if qd is None:
-        qd = np.zeros((t.size, n))
-    if qdd is None:
-        qdd = np.zeros((t.size, n))
+    if qd is None or qdd is None:
+        if any(thr.type == "standstill" for thr, _ in channels):
+            raise InputError("standstill thresholds need qd and qdd of the run", file=source)
+        qd = np.zeros((t.size, n)) if qd is None else qd
+        qdd = np.zeros((t.size, n)) if qdd is None else qdd
     qd, qdd = np.ascontiguousarray(qd, dtype=float), np.ascontiguousarray(qdd, dtype=float)
     det = _core.MultiDetector(cores)
-    events = det.run(xs, qd, qdd, t, rearm)
+    if det.uses_command and command is None:
+        raise InputError("these standstill thresholds watch the robot's command (target current) and the run has "
+                         "none; expected a log with target currents (i_target) like the fit runs", file=source)
+    c = None if command is None or not det.uses_command else np.ascontiguousarray(command, dtype=float)
+    events = det.run(xs, qd, qdd, t, command=c, rearm=rearm)
     res = DetectionResult.from_core(events, t, n)
     # when each channel first fired: the multi-detector records it, since every channel keeps
     # stepping after the fused event; a rearmed run has reset it, so read it off one plain run
     if rearm:
-        det = _core.MultiDetector(cores)
-        det.run(xs, qd, qdd, t, False)
+        det.run(xs, qd, qdd, t, command=c, rearm=False)
     res.channel_times = np.array([det.channel_time(k) for k in range(len(cores))])
     return res

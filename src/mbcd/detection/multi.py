@@ -18,13 +18,14 @@ Each channel entry is exactly what that channel's thresholds write on their own 
 version, type, observer, filter, bounds, fit) plus its ``name``; a channel can be cut out
 and loaded by itself.
 
-Fusion: when every channel is static or time-varying, the C++ ``MultiDetector``
-(:func:`mbcd.detection.detect_multi`): one event per excursion of the fused detector,
-``channel`` = the channel that fired first. A standstill channel has its own C++ detector
-(rest state, baseline) that the multi-detector does not take; then each channel runs its own
-detector and the fused first event is the earliest channel event (ties: the lower channel
-index). With ``rearm`` the events of all channels are listed in time order, so one
-excursion seen by two channels counts twice there.
+Fusion: the C++ ``MultiDetector`` (cpp/include/mbcd/detection/multi.hpp, through
+:func:`mbcd.detection.detect_multi`) for every mix of channels. Each channel is a C++
+``StandstillDetector``; a static or time-varying channel is one that is never at rest
+(``StandstillConfig::from_time_varying``: exactly the time-varying detector's decisions).
+The fused event fires at the first sample where any channel fires; ``channel`` is that
+channel (ties: the lower index). With ``rearm`` the fused detector re-arms once no channel
+has a joint beyond its bounds: one event per excursion, however many channels saw it. The
+live monitor (:mod:`mbcd.workflow.monitor`) steps the same fused detector per sample.
 """
 from __future__ import annotations
 
@@ -70,11 +71,6 @@ class MultiThresholds:
     def observers(self) -> list:
         return [c.observer for c in self.channels]
 
-    @property
-    def fused_in_core(self) -> bool:
-        """True when every channel runs in the C++ MultiDetector (static / time-varying)."""
-        return all(c.type in ("static", "time_varying") for c in self.channels)
-
     def to_dict(self) -> dict:
         return {"kind": KIND, "version": VERSION, "type": TYPE, "fusion": "or", "n_joints": self.n_joints,
                 "model": dict(self.model) if self.model else None,
@@ -113,36 +109,14 @@ class MultiThresholds:
         (N, n) rad/s^2 (time-varying and standstill channels), command (N, n) N*m (standstill
         channels that watch it). Returns a DetectionResult whose events' ``channel`` is the
         index of the channel that fired first and ``channel_times`` (K,) s when each channel
-        first fired (NaN: never)."""
-        from .detector import DetectionResult, detect_multi
+        first fired (NaN: never); with ``rearm``, one event per excursion of the fused
+        detector."""
+        from .detector import detect_multi
 
         if len(tau_ds) != len(self.channels):
             raise InputError(f"{len(tau_ds)} estimates for {len(self.channels)} channels", file=source)
-        if self.fused_in_core:
-            return detect_multi(list(zip(self.channels, tau_ds)), t, qd=qd, qdd=qdd, rearm=rearm)
-        results = [_detect_one(c, x, t, qd, qdd, command, False, source) for c, x in zip(self.channels, tau_ds)]
-        times = np.array([r.first_time if r.detected else np.nan for r in results])
-        if rearm:
-            per = [_detect_one(c, x, t, qd, qdd, command, True, source) for c, x in zip(self.channels, tau_ds)]
-        else:
-            per = results
-        events = []
-        for k, r in enumerate(per):
-            for e in r.events:
-                e.channel = k
-                events.append(e)
-        events.sort(key=lambda e: (e.time, e.channel))
-        if not rearm:
-            events = events[:1]
-        res = DetectionResult(events, np.asarray(t, float), self.n_joints)
-        res.channel_times = times
-        return res
-
-
-def _detect_one(thr, tau_d, t, qd, qdd, command, rearm, source):
-    if thr.type == "standstill":
-        return thr.detect(tau_d, t, qd=qd, qdd=qdd, command=command, rearm=rearm, source=source)
-    return thr.detect(tau_d, t, qd=qd, qdd=qdd, rearm=rearm, source=source)
+        return detect_multi(list(zip(self.channels, tau_ds)), t, qd=qd, qdd=qdd, command=command, rearm=rearm,
+                            source=source)
 
 
 def channels_of(thr) -> list:

@@ -27,6 +27,10 @@
 // (rad/s), or the controller's target current times the drive gain (N*m, UR's i_target,
 // which does not react to a push). Without it, rest is decided from qd alone.
 //
+// Several channels (observers), any mix of standstill, static and time-varying bounds: the
+// MultiDetector of multi.hpp fuses StandstillDetectors by OR (a static / time-varying channel
+// is StandstillConfig::from_time_varying, which decides exactly as the time-varying detector).
+//
 // Units: tau_d N*m, qd rad/s, qdd rad/s^2, t s. step() is noexcept and allocation-free;
 // a non-finite sample is held (neither counts nor changes the state). Event rules are those
 // of threshold.hpp (strict crossing, min_duration consecutive samples, latch until reset()).
