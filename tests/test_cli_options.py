@@ -45,13 +45,17 @@ def test_format_help_is_the_same_in_every_command_and_lists_the_io_formats():
     from mbcd.io.export import EXPORT_FORMATS
 
     helps = {name: _option(cmd, "--format").help for name, cmd in _commands().items() if _option(cmd, "--format")}
-    log_readers = {n: h for n, h in helps.items() if n != "export"}
+    log_readers = {n: h for n, h in helps.items() if n not in ("export", "import-params")}
     assert set(log_readers) == {"info", "convert", "drive-gains", "identify", "payload", "validate", "observe",
                                 "thresholds", "detect", "report"}
     assert set(log_readers.values()) == {options.FORMAT_HELP}
     assert all(f in options.FORMAT_HELP for f in log_formats())
     # `export --format` is the output format of a trajectory, not a log format
     assert all(f in helps["export"] for f in EXPORT_FORMATS)
+    # `import-params --format` is a parameter table's
+    from mbcd.io.params_table import TABLE_FORMATS
+
+    assert all(f in helps["import-params"] for f in TABLE_FORMATS)
 
 
 def test_json_is_one_parameter_name_and_one_help_everywhere():

@@ -52,4 +52,15 @@ void frame_position_jacobian(const Model& model, Data& data, const ConstVectorRe
   J = di.frame_jacobian.topRows<3>();
 }
 
+void joint_placement(const Model& model, Data& data, const ConstVectorRef& q, int joint, MatrixRef T) noexcept {
+  const auto& m = model.impl().pin;
+  auto& d = data.impl().pin;
+  pinocchio::forwardKinematics(m, d, q);
+  T = d.oMi[static_cast<std::size_t>(joint) + 1].toHomogeneousMatrix();  // oMi[0] is the universe
+}
+
+Eigen::Vector3d joint_axis(const Model& model, int joint) noexcept {
+  return model.impl().axes[static_cast<std::size_t>(joint)];
+}
+
 }  // namespace mbcd

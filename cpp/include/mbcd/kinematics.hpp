@@ -38,4 +38,12 @@ void frame_position(const Model& model, Data& data, const ConstVectorRef& q, int
 void frame_position_jacobian(const Model& model, Data& data, const ConstVectorRef& q, int frame_id,
                              MatrixRef J) noexcept;
 
+/// World placement of joint `joint`'s frame (0-based joint index) at q: the frame its link's
+/// eq. 3 parameters are expressed in (Pinocchio's joint frame after parsing). T is 4 x 4
+/// homogeneous: rotation in the top-left 3 x 3, origin (m) in the last column.
+void joint_placement(const Model& model, Data& data, const ConstVectorRef& q, int joint, MatrixRef T) noexcept;
+
+/// Unit axis of revolute joint `joint` (0-based) in its own frame (the direction of positive q).
+Eigen::Vector3d joint_axis(const Model& model, int joint) noexcept;
+
 }  // namespace mbcd

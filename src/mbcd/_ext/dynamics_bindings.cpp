@@ -27,6 +27,15 @@ void check_frame(const mbcd::Model& m, int frame_id) {
   }
 }
 
+// joint_placement / joint_axis take the index unchecked (noexcept): check it here.
+void check_joint(const mbcd::Model& m, int joint) {
+  if (joint < 0 || joint >= m.nv()) {
+    throw nb::index_error(("joint " + std::to_string(joint) + " is out of range; the model has " +
+                           std::to_string(m.nv()) + " joints (0-based)")
+                              .c_str());
+  }
+}
+
 template <class F>
 nb::object batch_vector(const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, F&& f) {
   const std::size_t n = static_cast<std::size_t>(model.nv());
@@ -198,6 +207,23 @@ void bind_dynamics(nb::module_& m) {
           return J;
         },
         "model"_a, "data"_a, "q"_a, "frame_id"_a, "dp/dq of a frame's origin in the world frame, m/rad (3, n).");
+
+  m.def("joint_placement",
+        [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, int joint) {
+          check_q(model, q, "q");
+          check_joint(model, joint);
+          Eigen::MatrixXd T(4, 4);
+          mbcd::joint_placement(model, data, q, joint, T);
+          return T;
+        },
+        "model"_a, "data"_a, "q"_a, "joint"_a,
+        "World placement of a joint's frame (0-based joint), 4 x 4 homogeneous (origin in m).");
+  m.def("joint_axis",
+        [](const mbcd::Model& model, int joint) {
+          check_joint(model, joint);
+          return Eigen::VectorXd(mbcd::joint_axis(model, joint));
+        },
+        "model"_a, "joint"_a, "Unit axis of a revolute joint (0-based) in its own frame (3,).");
 
   // ---- batch versions over (N, n) arrays, looping in C++ ----
   m.def("frame_position_batch",

@@ -26,6 +26,7 @@ app = typer.Typer(
 # a partial checkout still gives a working CLI.
 _GROUPS = ("logs", "sim", "identify", "payload", "sweep", "observe", "detect", "serve", "monitor", "demo", "export")
 _GROUPS += ("report",)  # mbcd report (issue 16)
+_GROUPS += ("import_params",)  # mbcd import-params (issue 16)
 
 for _name in _GROUPS:
     try:

@@ -17,6 +17,8 @@ import typer
 
 from ..io import log_formats
 from ..io.export import EXPORT_FORMATS
+from ..io.params_table import GAIN_COLUMN, TABLE_FORMATS
+from ..model.parameters import PARAMETER_NAMES
 from ..observers import KINDS
 from ..robots import BUNDLED
 
@@ -39,6 +41,11 @@ Rows = Annotated[Optional[str], typer.Option(
     "--rows", metavar="A:B", help=f"{ROWS_HELP}, for every run given without its own @A:B")]
 LogFormat = Annotated[Optional[str], typer.Option("--format", help=FORMAT_HELP)]
 ExportFormat = Annotated[str, typer.Option("--format", help=f"output format: {' | '.join(EXPORT_FORMATS)}")]
+TableFormat = Annotated[str, typer.Option(
+    "--format", help=f"parameter table format: {' | '.join(TABLE_FORMATS)} (paper-ur10e: the paper's "
+                     "UR10E_parameters.txt, in its URDF's joint frames; csv: a header of the 14 eq. 3 names "
+                     f"{', '.join(PARAMETER_NAMES)} and optionally {GAIN_COLUMN}, then one row per joint in joint "
+                     "order, in the robot's own frames)")]
 Topic = Annotated[Optional[str], typer.Option(
     "--topic", help="ROS 2 bag: the JointState topic (default: the bag's only one; info: every one)")]
 DriveGains = Annotated[Optional[str], typer.Option(
@@ -113,6 +120,11 @@ FrictionSign = Annotated[Optional[str], typer.Option(
 SignVelocity = Annotated[Optional[float], typer.Option(
     "--sign-velocity", help="v of the friction sign, rad/s (smooth default 0.002, dead-band default 0.002); "
                             "alone: smooth with this v, 0 = exact")]
+
+#: import-params: the sign a published parameter set was identified with (its own default)
+TableFrictionSign = Annotated[Optional[str], typer.Option(
+    "--friction-sign", help="Coulomb sign s(qd) the table was identified with: exact | smooth (tanh(qd/v)) | "
+                            "dead-band (default exact, eq. 1's sign(qd), as the paper's)")]
 
 
 # -- turning option texts into values ------------------------------------------------------

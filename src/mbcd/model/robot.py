@@ -356,5 +356,16 @@ class Robot:
         f = _core.frame_position_jacobian_batch if batch else _core.frame_position_jacobian
         return f(self._model, self._data, q, self.frame_id(frame))
 
+    def joint_placement(self, q, joint: int) -> np.ndarray:
+        """World placement of joint ``joint``'s frame (0-based) at q (n,) rad: the frame the
+        joint's link parameters (eq. 3) are expressed in; 4 x 4 homogeneous (origin in m)."""
+        q, _ = _as_rows(q, self.n, "q")
+        return _core.joint_placement(self._model, self._data, q, int(joint))
+
+    @property
+    def joint_axes(self) -> np.ndarray:
+        """(n, 3) unit axes of the revolute joints, each in its own joint frame (positive q)."""
+        return np.array([_core.joint_axis(self._model, j) for j in range(self.n)])
+
     def __repr__(self) -> str:
         return f"Robot(name={self.name!r}, n_joints={self.n_joints}, source={self.source!r})"

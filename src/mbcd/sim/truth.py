@@ -16,7 +16,10 @@ from the 40 identified base parameters and are not physically consistent (link 1
 margins allow, by a small SDP (pseudo-inertia ``P_j >= eps*I`` per link, ``J >= 0``).
 The published values are in the authors' URDF joint frames, which have the same
 orientation as the bundled UR10e's and origins within 0.6 mm; they are used as given in
-the bundled frames (the truth is *defined* by them).
+the bundled frames (the truth is *defined* by them). (``mbcd import-params`` maps them into
+the bundled frames instead, :mod:`mbcd.model.frames`: joint origins differ by up to 0.42 mm,
+the standard vector moves by at most 2.4e-3 (link 2's hx, kg*m), the torques on the real
+50sec_12harm run by RMS <= 0.021 N*m per joint; tests/test_import_params.py.)
 
 Friction model of the truth (per joint): ``F(qd) = fv*qd + fc*tanh(qd/v_s) + fo``
 (eq. 1's F with the smooth sign the model's ``friction_sign_velocity`` uses), plus the
