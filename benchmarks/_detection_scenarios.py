@@ -174,12 +174,26 @@ def gentle_cases(count: int = 8, preset: str = "still", robot: str = "ur10e") ->
     return study.gentle_cases(count, preset, robot, C)
 
 
+def friction_robot(sc: Study, variant: str, fit: list):
+    """(the model robot with a detection-time Coulomb sign, its tuning keys) for ``variant``:
+    ``model`` (the identified sign), ``dead_band`` (v_db from the at-rest velocity noise of
+    the fit logs, :func:`mbcd.detection.standstill.detection_friction_sign`), ``dead_band:V``,
+    ``smooth:V`` (V rad/s) or ``exact``."""
+    from mbcd.detection.standstill import detection_friction_sign
+    from mbcd.workflow.channels import friction_robot as apply
+
+    kind, _, v = variant.partition(":")
+    keys = detection_friction_sign(kind, fit, velocity=float(v) if v else None)
+    return apply(sc.model_robot, keys or {}), keys
+
+
 def Detector(sc: Study, scheme: str, fit: list, *, margin: float | None = None, min_duration: int | None = None,
-             fit_est: dict | None = None) -> SchemeFit:
+             fit_est: dict | None = None, robot=None) -> SchemeFit:
     """Scheme ``scheme`` of :data:`SCHEMES` fitted on the collision-free logs ``fit``
     (``run(log) -> DetectionResult``); margin and min_duration default to this module's
-    :data:`MARGIN` and :data:`MIN_DURATION`; ``fit_est`` shares the fit estimates between schemes."""
-    return study.fit_scheme(scheme, SCHEMES[scheme], sc.model_robot, fit, OBSERVERS,
+    :data:`MARGIN` and :data:`MIN_DURATION`; ``fit_est`` shares the fit estimates between schemes
+    (of one ``robot``: the observers' model, default the identified one, :func:`friction_robot`)."""
+    return study.fit_scheme(scheme, SCHEMES[scheme], sc.model_robot if robot is None else robot, fit, OBSERVERS,
                             margin=MARGIN if margin is None else margin,
                             min_duration=MIN_DURATION if min_duration is None else min_duration,
                             dt=float(np.median(np.diff(fit[0].t))), coulomb=sc.coulomb,

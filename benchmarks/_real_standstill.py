@@ -11,6 +11,12 @@
   pushes 2-6 the detector is restarted 1 s before the onset (a robot that stops at the first
   detection is restarted before it is pushed again); events between that restart and the onset
   are counted (the arm may still relax from the previous push).
+- **Detection-time friction sign** (:func:`friction_robot`): the observers evaluate the
+  identified model's Coulomb term fc s(qd) on the measured velocity; the variants compared
+  replace s at detection only (the model is identified as always): ``model`` (its own sign),
+  ``dead_band`` (0 for |qd_i| < v_db,i, v_db from the at-rest velocity noise of the free runs,
+  :func:`mbcd.detection.standstill.detection_friction_sign`), ``dead_band:V``, ``smooth:V``
+  (tanh(qd / V)), ``exact``.
 - **Semi-synthetic sensitivity**: a known torque pulse (cosine rise over ``rise`` s, held
   0.5 s) added to one joint's measured torque of a held-out free run (the current, tau/K: the
   drives answer a push on a held arm with torque, the feed-forward i_target is unchanged), at
@@ -87,13 +93,13 @@ def detect(thr, run, cmd, rearm=True):
     return thr.detect(run.tau_d, run.t, qd=run.qd, qdd=run.qdd, rearm=rearm, **kw)
 
 
-def loro(runs: dict, fc, settle) -> dict:
+def loro(runs: dict, fc, settle, schemes=SCHEMES) -> dict:
     """scheme -> {run: [event times from the run start, s]} with thresholds fitted on the others."""
-    out = {s: {} for s in SCHEMES}
+    out = {s: {} for s in schemes}
     names = list(runs)
     for n in names:
         others = [runs[m] for m in names if m != n]
-        for s in SCHEMES:
+        for s in schemes:
             thr = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle)
             r, c = runs[n]
             out[s][n] = [round(float(e.time - r.t[0]), 3) for e in detect(thr, r, c).events]
@@ -190,3 +196,25 @@ def _with_current(log, current, K):
     from dataclasses import replace
 
     return replace(log, current=current, tau=current * np.asarray(K, float))
+
+
+def friction_robot(model, variant: str, free_logs, K):
+    """(robot, tuning keys) of a detection-time friction ``variant`` (module docstring):
+    ``model``, ``dead_band`` (derived from the settled rest samples of ``free_logs``, (log, k1)
+    pairs, each cut at k1, with their commands K i_target), ``dead_band:V``, ``smooth:V`` (V rad/s)
+    or ``exact``."""
+    from mbcd.detection.standstill import detection_friction_sign
+    from mbcd.workflow.channels import friction_robot as apply
+
+    kind, _, v = variant.partition(":")
+    runs = [_Cut(log, k1) for log, k1 in free_logs]
+    cmds = [command_signal(log, K)[:k1] for log, k1 in free_logs]
+    keys = detection_friction_sign(kind, runs, cmds, velocity=float(v) if v else None)
+    return apply(model.robot(), keys or {}), keys
+
+
+class _Cut:
+    """t and qd of a log up to k1 (what detection_friction_sign reads)."""
+
+    def __init__(self, log, k1):
+        self.t, self.qd = log.t[:k1], log.qd[:k1]

@@ -78,33 +78,44 @@ def run_robot(robot: str, a, timing: dict) -> dict:
     truth_of = {"hard_100hz": "hard_1khz", "push_100hz": "push_1khz"}
 
     t0 = time.perf_counter()
-    dets, fit_info, fe1, fe2 = {}, {}, {}, {}
-    for s in a.schemes:
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            dets[s] = (S.Detector(sc, s, fit, fit_est=fe1), S.Detector(sc, s, fit100, fit_est=fe2))
-        fit_info[s] = _fit_summary(dets[s][0], sorted({str(x.message)[:300] for x in w}))
+    # one entry per (scheme, detection-time friction sign); estimates are shared between the
+    # schemes of one sign (the observers of one robot), never across signs
+    dets, fit_info, variant_of, frictions = {}, {}, {}, {}
+    for v in a.friction:
+        rob1, keys = S.friction_robot(sc, v, fit)
+        rob100, keys100 = S.friction_robot(sc, v, fit100)
+        frictions[v] = {"1khz": keys, "100hz": keys100}
+        fe1, fe2 = {}, {}
+        for s in a.schemes:
+            name = s if v == "model" else f"{s}, friction {v}"
+            variant_of[name] = v
+            with warnings.catch_warnings(record=True) as w:
+                warnings.simplefilter("always")
+                dets[name] = (S.Detector(sc, s, fit, fit_est=fe1, robot=rob1),
+                              S.Detector(sc, s, fit100, fit_est=fe2, robot=rob100))
+            fit_info[name] = _fit_summary(dets[name][0], sorted({str(x.message)[:300] for x in w}))
+    names = list(dets)
     timing["fit_s"] = time.perf_counter() - t0
-    results = {s: {} for s in a.schemes}
-    caches = {k: {} for k in sets}
+    results = {s: {} for s in names}
+    caches = {(v, k): {} for v in a.friction for k in sets}
     t0 = time.perf_counter()
     for s, (d1k, d100) in dets.items():
         for k, logs in sets.items():
             d = d100 if k.endswith("100hz") else d1k
             truth = sets[truth_of[k]] if k in truth_of else None
-            results[s][k] = S.evaluate(d, logs, est_cache=caches[k], truth=truth)
+            results[s][k] = S.evaluate(d, logs, est_cache=caches[variant_of[s], k], truth=truth)
     # held-out collision-free motion, streamed (one run of 30 s at a time, all schemes)
-    free = {s: {"1khz": [], "100hz": []} for s in a.schemes}
+    free = {s: {"1khz": [], "100hz": []} for s in names}
     free_kinds = []
     for lg in S.held_out_free(sc, 60.0 * a.minutes):
         lg100 = S.decimate(lg, S.DECIMATE)
         free_kinds.append((lg.meta["seed"], lg.meta["sim"]["trajectory"]))
-        c1, c2 = {}, {}
+        c1, c2 = {v: {} for v in a.friction}, {v: {} for v in a.friction}
         for s, (d1k, d100) in dets.items():
-            free[s]["1khz"].append(S.evaluate_run(d1k.run(lg, c1), lg.t, lg.collision))
-            free[s]["100hz"].append(S.evaluate_run(d100.run(lg100, c2), lg100.t, lg100.collision))
+            free[s]["1khz"].append(S.evaluate_run(d1k.run(lg, c1[variant_of[s]]), lg.t, lg.collision))
+            free[s]["100hz"].append(S.evaluate_run(d100.run(lg100, c2[variant_of[s]]), lg100.t, lg100.collision))
     timing["detection_s"] = time.perf_counter() - t0
-    for s in a.schemes:
+    for s in names:
         for k in ("1khz", "100hz"):
             results[s][f"free_{k}"] = {
                 "summary": S.summarize(free[s][k]),
@@ -115,7 +126,7 @@ def run_robot(robot: str, a, timing: dict) -> dict:
              "| scheme | hard 1 kHz: found, median / worst ms | hard 100 Hz | firm pushes 1 kHz | "
              "gentle, still arm | gentle, moving arm | false alarms before onsets | "
              "false alarms per hour held-out 1 kHz / 100 Hz |", "|" + "---|" * 8]
-    for s in a.schemes:
+    for s in names:
         r = results[s]
         sm = {k: r[k]["summary"] for k in SETS}
         before = sum(e["false_alarms_before_onset"] for k in sets for e in r[k]["runs"])
@@ -136,8 +147,8 @@ def run_robot(robot: str, a, timing: dict) -> dict:
         table.append(f"| {s} | {_cell(hs)} | {_cell(hs100)} | {_cell(ps)} | {_cell(sm['gentle_still'])} | "
                      f"{_cell(sm['gentle_moving'])} | {before} | {f1['false_alarms_per_hour']:.1f} / "
                      f"{f2['false_alarms_per_hour']:.1f} |")
-    minutes = results[a.schemes[0]]["free_1khz"]["summary"]["duration"] / 60.0
-    meet_all = [s for s in a.schemes if all(results[s]["targets_met"].values())]
+    minutes = results[names[0]]["free_1khz"]["summary"]["duration"] / 60.0
+    meet_all = [s for s in names if all(results[s]["targets_met"].values())]
     return {
         "table": table, "meet_all": meet_all, "minutes": minutes, "n_hard": len(hard), "n_push": len(push),
         "setup": {"identification": sc.identification, "truth": sc.truth.summary()["source"],
@@ -146,13 +157,13 @@ def run_robot(robot: str, a, timing: dict) -> dict:
                              "force": c.force, "rise": c.rise, "seed": c.seed, "speed": c.speed,
                              "settled_s": c.settled, "impact_speed": c.impact_speed, "peak_force": c.peak_force}
                             for c, _ in coll]},
-        "fits": fit_info,
+        "fits": fit_info, "detection_friction": frictions,
         "results": {s: {k: (v["summary"] if isinstance(v, dict) and "summary" in v else v) for k, v in r.items()}
                     | {"held_out_false_alarms": r["free_1khz"]["false_alarms"],
                        "held_out_false_alarms_100hz": r["free_100hz"]["false_alarms"]}
                     for s, r in results.items()},
         "per_case": {s: {k: [dict(c, label=lab) for e, lab in zip(results[s][k]["runs"], _labels(coll, k))
-                             for c in e["collisions"]] for k in sets} for s in a.schemes},
+                             for c in e["collisions"]] for k in sets} for s in names},
     }
 
 
@@ -192,6 +203,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--margin", type=float, default=None, help="threshold margin (default: the scenario's)")
     ap.add_argument("--min-duration", type=int, default=None, help="samples above a bound before an event")
     ap.add_argument("--method", default="sdp", choices=("sdp", "ols"), help="identification method")
+    ap.add_argument("--friction", nargs="+", default=["model"], metavar="SIGN",
+                    help="detection-time Coulomb sign(s) of the observers, each run with every scheme "
+                         "(issue 11): model (the identified sign), dead_band (v_db from the at-rest velocity "
+                         "noise of the fit runs), dead_band:V, smooth:V (V rad/s), exact")
     ap.add_argument("--quick", action="store_true", help="smoke test: 3 hard, 2 firm, 3+3 gentle, 2 min")
     ap.add_argument("--json", nargs="?", const=str(OUT), default=None, metavar="FILE",
                     help=f"write the results (default {OUT.relative_to(OUT.parents[2])})")

@@ -270,7 +270,14 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--print", dest="print_json", metavar="FILE", help="only print the tables of a results JSON")
+    ap.add_argument("--friction", nargs="+", metavar="SIGN",
+                    help="only compare detection-time friction signs of the observer (issue 11) on the "
+                         "standstill scheme, momentum L=40/s: model, dead_band, dead_band:V, smooth:V, exact "
+                         "(V rad/s); writes --json (default benchmarks/results/detection_real_friction.json)")
+    ap.add_argument("--gain", type=float, default=40.0, help="momentum gain L (1/s) of --friction")
     args = ap.parse_args(argv)
+    if args.friction:
+        return friction_main(args)
     if args.print_json:
         import json
 
@@ -306,30 +313,91 @@ def main(argv=None) -> dict:
     return payload
 
 
-def standstill_part(model, gain: float = 40.0) -> dict:
+def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None) -> dict:
     """Issue 11: leave-one-run-out false alarms over every shared free run, the real pushes of
     push_pose_2 against onsets labelled from the current, and semi-synthetic torque pulses
-    (benchmarks/_real_standstill.py) for the momentum observer with ``gain`` L (1/s)."""
+    (benchmarks/_real_standstill.py) for the momentum observer with ``gain`` L (1/s), its
+    friction evaluated with the detection-time sign ``friction`` (_real_standstill.friction_robot;
+    "model": the identified sign). ``schemes``: a subset of _real_standstill.SCHEMES (default all;
+    the sensitivity covers static / friction-aware / standstill among them)."""
     import _real_standstill as rs
 
-    obs = make_observer("momentum", model.robot(), gain=gain)
+    schemes = tuple(schemes or rs.SCHEMES)
+    logs = rs.load(DATA, K) if logs is None else logs
+    robot, fkeys = rs.friction_robot(model, friction, list(logs.values()), K)
+    obs = make_observer("momentum", robot, gain=gain)
     settle = obs.settling_time
     fc = model.friction["fc"]
-    logs = rs.load(DATA, K)
     runs = {n: rs.run_of(obs, log, k1, K, n) for n, (log, k1) in logs.items()}
-    loro = rs.loro(runs, fc, settle)
+    loro = rs.loro(runs, fc, settle, schemes)
     allr = list(runs.values())
-    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle) for s in rs.SCHEMES}
+    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle) for s in schemes}
     e38_runs = {n: rs.run_of(None, log, k1, K, n)[0] for n, (log, k1) in logs.items()}
     eq38 = StaticThresholds.fit(list(e38_runs.values()), margin=0.1)
     push = rs.pushes(DATA, K, obs, thr, eq38)
-    sens = rs.sensitivity(logs, runs, obs, K, fc, settle)
+    sens = rs.sensitivity(logs, runs, obs, K, fc, settle,
+                          schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes])
     st = thr["standstill"]
-    return {"observer": f"momentum L={gain:g}/s", "runs": list(runs), "loro_false_alarms": loro, "push_pose_2": push,
+    return {"observer": f"momentum L={gain:g}/s", "friction_sign": friction, "friction_keys": fkeys,
+            "runs": list(runs), "loro_false_alarms": loro, "push_pose_2": push,
             "sensitivity": sens, "rest_bound": st.rest_bound.tolist(),
             "command_tolerance": None if st.command_tolerance is None else st.command_tolerance.tolist(),
             "settle_time": st.settle_time, "startup_time": st.startup_time,
             "rest_seconds": st.fit_info["rest_seconds"]}
+
+
+def friction_main(args) -> dict:
+    """--friction: the standstill scheme with each detection-time friction sign (one model,
+    the same logs); prints one row per sign and writes the JSON."""
+    import _real_standstill as rs
+
+    if not DATA.is_dir():
+        sys.exit(f"skipped: {DATA} not found")
+    t0 = time.perf_counter()
+    model = identified_model()
+    logs = rs.load(DATA, K)
+    parts = {}
+    for v in args.friction:
+        t1 = time.perf_counter()
+        parts[v] = standstill_part(model, args.gain, v, schemes=("standstill",), logs=logs)
+        parts[v]["seconds"] = time.perf_counter() - t1
+        print_friction({v: parts[v]}, header=not len(parts) - 1, flush=True)
+    payload = {"benchmark": "detection_real --friction", "machine": machine(), "seconds": time.perf_counter() - t0,
+               "observer": f"momentum L={args.gain:g}/s", "scheme": "standstill", "drive_gains": K.tolist(),
+               "model": {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign,
+                         "friction_sign_velocity": model.friction_sign_velocity, "fc": list(model.friction["fc"])},
+               "variants": parts}
+    path = args.json or str(Path(__file__).resolve().parent / "results" / "detection_real_friction.json")
+    print(f"\n{payload['seconds']:.0f} s")
+    write_json(path, payload)
+    return payload
+
+
+def print_friction(parts: dict, header: bool = True, flush: bool = False) -> None:
+    """One row per detection-time friction sign: v (rad/s), rest band, LORO false alarms,
+    push_pose_2 delays, and the smallest semi-synthetic pulse found within 100 ms."""
+    if header:
+        print("| friction sign at detection | v, 1e-4 rad/s (joints 1-6) | rest band N*m | LORO false alarms "
+              "(runs) | push_pose_2 delay ms, pushes 1-6 | events before onset | smallest pulse within 100 ms "
+              "at rest, rise 0.05 s / 0.3 s, N*m | in motion |")
+        print("|---|---|---|---|---|---|---|---|")
+    for v, p in parts.items():
+        keys = p.get("friction_keys") or {}
+        vel = keys.get("friction_sign_velocity")
+        vtxt = "-" if vel is None else " ".join(f"{1e4 * x:.1f}" for x in np.broadcast_to(vel, (6,)))
+        fa = p["loro_false_alarms"]["standstill"]
+        bad = ", ".join(f"{n} ({len(e)})" for n, e in fa.items() if e)
+        d = p["push_pose_2"]["schemes"]["standstill"]
+        sm = p["sensitivity"]["standstill"]["smallest_within_100ms_Nm"]
+
+        def cell(phase):
+            return " ".join("/".join("-" if x is None else f"{x:g}" for x in sm[phase][j].values())
+                            for j in sm[phase])
+        print(f"| {v} | {vtxt} | {' '.join(f'{b:.2f}' for b in p['rest_bound'])} | "
+              f"{sum(len(e) for e in fa.values())} ({bad}) | "
+              + " / ".join("-" if x is None else str(x) for x in d["delay_ms"])
+              + f" | {' / '.join(str(x) for x in d['events_before_onset'])} | {cell('rest')} | {cell('moving')} |",
+              flush=flush)
 
 
 def print_standstill(s: dict) -> None:

@@ -270,3 +270,39 @@ def test_default_scheme_is_standstill_with_holds_and_friction_aware_without(d):
     assert json.loads(p.stdout)["scheme"] == "friction-aware"
     assert json.loads((d / "auto2.json").read_text())["fit"]["scheme"] == "friction_aware"
     assert "scheme auto: friction-aware, not standstill" in p.err and "hold still" in p.err
+
+
+def test_detection_friction_sign_is_stored_with_the_thresholds_and_applied_by_detect(d):
+    """A detection-time Coulomb sign (FitOptions.friction_sign, issue 11) is written into the
+    thresholds' observer tuning, and `detect` (Python and CLI) runs the observer with it: the
+    estimate equals an observer built on the model with that sign set, not the model's own."""
+    from mbcd.detection import load_thresholds
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.observers import make_observer
+    from mbcd.workflow import build_channels, channel_specs, read_runs
+    from mbcd.workflow.schemes import FitOptions, detect_log, fit_channels
+
+    im = IdentifiedModel.from_json(d / "model.json")
+    assert im.friction_sign == "smooth" and im.friction_sign_velocity == pytest.approx(0.01)
+    logs = read_runs([str(d / f) for f in ("free1.csv", "hold1.csv", "hold2.csv")], None, None, im)
+    chans = build_channels(channel_specs(["momentum"], {"gain": 30.0}), im.robot(), logs)
+    opts = FitOptions(scheme="standstill", margin=0.5, friction_sign="smooth", friction_sign_velocity=0.05)
+    res = fit_channels(chans, logs, im, d / "model.json", opts)
+    res.thresholds.to_json(d / "ss_friction.json")
+    f = json.loads((d / "ss_friction.json").read_text())
+    assert f["observer"] == {"kind": "momentum", "tuning": {"friction_sign": "smooth", "friction_sign_velocity": [0.05],
+                                                            "gain": 30.0}}
+    thr = load_thresholds(d / "ss_friction.json")
+    ((path, log),) = read_runs([str(d / "holdhit.csv")], None, None, im)
+    out = detect_log(thr, im, log, path)
+    robot = im.robot()
+    robot.set_friction_sign("smooth", 0.05)
+    np.testing.assert_allclose(out.estimates[0], make_observer("momentum", robot, gain=30.0).run(log), rtol=0,
+                               atol=1e-9)
+    own = make_observer("momentum", im.robot(), gain=30.0).run(log)
+    assert np.abs(out.estimates[0] - own)[:, :3].max() > 0.1  # fc (tanh(qd/0.01) - tanh(qd/0.05)) of the noise
+    assert out.result.detected and HOLD_ONSET < out.result.first_time < HOLD_ONSET + 0.2
+    cli = _detect(d / "ss_friction.json", d / "holdhit.csv")
+    assert cli["first_time"] == pytest.approx(out.result.first_time, abs=1e-9)
+    with pytest.raises(Exception, match="friction sign"):
+        FitOptions(scheme="standstill", friction_sign="stribeck").check()

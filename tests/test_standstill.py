@@ -167,3 +167,90 @@ def test_real_push_on_still_ur10e(ur10e_data):
                      command=command_signal(log, K))
     delay = res.first_time - onsets[0].time
     assert 0.0 <= delay <= 0.1, delay
+
+
+# -- detection-time friction sign (issue 11: the observers' Coulomb term at rest) -------------
+def _velocity_run(seed, sigma=(2e-4, 5e-4), T=20.0):
+    """qd of _run (joint 1 moves 8-10 s, command ramps at 7.98 s) plus Gaussian noise ``sigma``
+    rad/s everywhere; returns (run, command, settled-rest mask by construction)."""
+    r, c = _run(seed, T=T)
+    rng = np.random.default_rng(100 + seed)
+    qd = r.qd + rng.standard_normal(r.qd.shape) * np.asarray(sigma)
+    # settled rest: 1 s after the log start until the command changes (7.98 s), and 1 s after
+    # the motion ends (10 s) until the end
+    t = r.t
+    mask = ((t >= 1.0) & (t < 7.98 - 1e-9)) | (t >= 11.0)
+    return Run(r.tau_d, t, qd, r.qdd, source=r.source), c, mask
+
+
+def test_rest_velocity_noise_and_derived_dead_band_from_the_settled_rest_samples():
+    from mbcd.detection.standstill import DEAD_BAND_NOISE_FACTOR, detection_friction_sign, rest_velocity_noise
+
+    sigma = np.array([2e-4, 5e-4])
+    items = [_velocity_run(k, sigma) for k in range(3)]
+    runs, cmds = [r for r, _, _ in items], [c for _, c, _ in items]
+    st = rest_velocity_noise(runs, cmds, settle_time=1.0)
+    ref = np.vstack([r.qd[m] for r, _, m in items])  # the samples at rest by construction
+    np.testing.assert_allclose(st["rms"], np.sqrt(np.mean(ref ** 2, axis=0)), rtol=0.01)
+    np.testing.assert_allclose(st["rms"], sigma, rtol=0.05)  # ~4800 samples: 1 % of sigma
+    np.testing.assert_allclose(st["max"], np.abs(ref).max(axis=0), rtol=1e-12)
+    assert st["seconds"] == pytest.approx(3 * (6.98 + 9.0), abs=0.1)
+    keys = detection_friction_sign("dead_band", runs, cmds, settle_time=1.0)
+    assert keys["friction_sign"] == "dead_band"
+    np.testing.assert_allclose(keys["friction_sign_velocity"],
+                               np.maximum(DEAD_BAND_NOISE_FACTOR * st["rms"], st["max"]), rtol=1e-12)
+    # a Gaussian's largest of ~4800 samples is ~3.5-4.5 sigma: 5 sigma sets the band
+    np.testing.assert_allclose(keys["friction_sign_velocity"], DEAD_BAND_NOISE_FACTOR * st["rms"], rtol=1e-12)
+    # without the command, the samples after the command changed (7.98-8 s) count as rest too
+    assert rest_velocity_noise(runs, settle_time=1.0)["seconds"] > st["seconds"]
+    assert detection_friction_sign("model", runs) is None
+    assert detection_friction_sign("smooth", runs, velocity=0.02) == {
+        "friction_sign": "smooth", "friction_sign_velocity": [0.02]}
+    with pytest.raises(InputError, match="velocity"):
+        detection_friction_sign("smooth", runs)
+    with pytest.raises(InputError, match="expected one of"):
+        detection_friction_sign("stribeck", runs)
+    moving, c = _run(1, move=(0.0, 20.0))
+    with pytest.raises(InputError, match="no settled rest"):
+        detection_friction_sign("dead_band", [moving], [c])
+
+
+def test_friction_robot_applies_the_sign_to_a_copy_and_the_observer_uses_it():
+    from mbcd.observers import make_observer
+    from mbcd.robots import ur10e
+    from mbcd.sim.truth import default_truth
+    from mbcd.workflow.channels import friction_robot, make_channel_observer
+
+    r = default_truth(ur10e()).robot  # the paper's friction, Coulomb sign tanh(qd / 0.01)
+    assert r.friction_sign == "smooth"
+    p = r.parameters
+    fv, fc, fo = np.asarray(p["fv"]), np.asarray(p.coulomb), np.asarray(p["fo"])
+    qd = np.full(6, 0.002)  # rad/s, inside a 0.003 rad/s dead band
+    before = r.friction(qd)
+    db = friction_robot(r, {"friction_sign": "dead_band", "friction_sign_velocity": [0.003] * 6})
+    np.testing.assert_allclose(db.friction(qd), fv * qd + fo, atol=1e-12)  # no Coulomb term inside the band
+    np.testing.assert_allclose(db.friction(2 * qd), fv * 2 * qd + fc + fo, atol=1e-12)  # the sign beyond it
+    np.testing.assert_array_equal(r.friction(qd), before)  # the original keeps its own sign
+    assert friction_robot(r, {"gain": 30.0}) is r
+    # the channel's observer runs on the copy: the same estimate as an observer built on it
+    rng = np.random.default_rng(3)
+    N, dt, L, sig = 3000, 0.002, 30.0, 1e-3
+    t = np.arange(N) * dt
+    q = np.tile([0.1, -1.2, 1.0, -1.4, -1.6, 0.0], (N, 1))
+    qdm = rng.standard_normal((N, 6)) * sig  # a still arm's measured velocity: noise only
+    tau = r.gravity(q) + rng.standard_normal((N, 6)) * 0.1
+    band = {"friction_sign": "dead_band", "friction_sign_velocity": [6 * sig] * 6}  # no sample beyond it
+    tuning = {"gain": L, **band}
+    a = make_channel_observer("momentum", r, tuning).run(q, qdm, tau, t)
+    b = make_observer("momentum", friction_robot(r, band), gain=L).run(q, qdm, tau, t)
+    c = make_observer("momentum", r, gain=L).run(q, qdm, tau, t)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    # with the model's sign the estimate follows fc tanh(qd / 0.01) of the noise through the
+    # observer's first-order filter (gain a = L dt: std ratio sqrt(a / (2 - a))); the dead band
+    # removes exactly that
+    a_ = L * dt
+    want = fc * np.tanh(qdm / 0.01).std(axis=0) * np.sqrt(a_ / (2 - a_))
+    ratio = (a - c)[200:].std(axis=0) / want  # ~170 independent samples: ~6 % scatter per joint
+    assert np.all(np.abs(ratio - 1) < 0.25) and 0.85 < ratio.mean() < 1.05, ratio
+    with pytest.raises(InputError, match="friction sign"):
+        friction_robot(r, {"friction_sign": "stribeck"})

@@ -83,6 +83,95 @@ COMMAND_ITERATIONS = 3
 _MOVING, _SETTLING, _REST = 0, 1, 2
 
 
+#: the dead-band half-width v_db of the detection-time Coulomb sign
+#: (:func:`detection_friction_sign`), in units of the RMS of the measured velocity over the
+#: settled whole-arm rest samples of the fit runs: a Gaussian sample beyond 5 sigma comes once
+#: in ~1.7e6, so at rest the model's friction stays 0 instead of following the noise
+DEAD_BAND_NOISE_FACTOR = 5.0
+#: detection-time Coulomb signs (:func:`detection_friction_sign`): 'model' keeps the identified one
+DETECTION_FRICTION_SIGNS = ("model", "dead_band", "smooth", "exact")
+
+
+def rest_velocity_noise(runs, commands=None, *, rest_velocity: float = DEFAULT_REST_VELOCITY,
+                        settle_time: float = DEFAULT_SETTLE_TIME) -> dict:
+    """Statistics of the measured velocity over the settled rest samples of ``runs``, the noise
+    a Coulomb sign evaluated on qd turns into estimate noise (fc tanh(qd / v_s): fc / v_s
+    N*m per rad/s).
+
+    ``runs``: anything with ``t`` (N,) s and ``qd`` (N, n) rad/s (Logs, Runs); ``commands``: per
+    run (N, n) N*m (:func:`command_signal`) or None. The samples are those the standstill logic
+    (the C++ detector, with the first-pass command tolerance) calls settled rest: the whole arm
+    within ``rest_velocity`` and the command unchanged for ``settle_time`` s (also from the
+    log start). They do not depend on tau_d. Returns ``{"rms": (n,), "max": (n,)}`` rad/s and
+    ``"seconds"`` (NaN statistics and 0 s when no run rests)."""
+    from .. import _core
+
+    runs = list(runs)
+    cmds = [None] * len(runs) if commands is None else list(commands)
+    n = np.atleast_2d(np.asarray(runs[0].qd)).shape[1] if runs else 0
+    big = np.full(n, 1e12)
+    wide = TimeVaryingThresholds(-big, big, np.zeros((3, n)), np.zeros((3, n)))
+    qs, seconds = [], 0.0
+    for r, c in zip(runs, cmds):
+        t = np.ascontiguousarray(r.t, dtype=float).reshape(-1)
+        qd = np.ascontiguousarray(np.atleast_2d(r.qd), dtype=float)
+        if t.size < 2:
+            continue
+        tol = None if c is None else np.full(n, COMMAND_START_TOLERANCE)
+        probe = _core.StandstillDetector(wide.detector(), np.full(n, np.inf), rest_velocity=rest_velocity,
+                                         command_tolerance=tol, settle_time=settle_time, startup_time=settle_time,
+                                         baseline_time=DEFAULT_BASELINE_TIME, drift_time=DEFAULT_DRIFT_TIME,
+                                         drift_gate=DEFAULT_DRIFT_GATE, min_duration=1)
+        zero = np.zeros_like(qd)
+        cc = None if c is None else np.ascontiguousarray(c, dtype=float)
+        mode = probe.trace(zero, qd, zero, t, cc)[3]
+        rest = mode == _REST
+        if rest.any():
+            qs.append(qd[rest])
+            seconds += float(rest.sum()) * float(np.median(np.diff(t)))
+    if not qs:
+        return {"rms": np.full(n, np.nan), "max": np.full(n, np.nan), "seconds": 0.0}
+    Q = np.vstack(qs)
+    return {"rms": np.sqrt(np.mean(Q ** 2, axis=0)), "max": np.abs(Q).max(axis=0), "seconds": seconds}
+
+
+def detection_friction_sign(kind: str, runs=None, commands=None, *, velocity=None,
+                            factor: float = DEAD_BAND_NOISE_FACTOR,
+                            rest_velocity: float = DEFAULT_REST_VELOCITY,
+                            settle_time: float = DEFAULT_SETTLE_TIME) -> dict | None:
+    """The Coulomb sign the observers evaluate at detection time (eq. 1's F inside eqs. 13-37),
+    as observer tuning keys ``{"friction_sign": kind, "friction_sign_velocity": [v_1..v_n]}``
+    (rad/s), or None for 'model' (the identified model's own sign).
+
+    ``kind``: one of :data:`DETECTION_FRICTION_SIGNS`. 'dead_band' without ``velocity``:
+    v_db,i = the larger of ``factor`` x the RMS of qd_i and the largest |qd_i| over the settled
+    whole-arm rest samples of the fit ``runs`` (``commands``: theirs, :func:`rest_velocity_noise`),
+    so that a resting arm's velocity noise leaves the model's friction at 0 (the largest |qd_i|:
+    a quantised velocity that reads 0 at rest has an RMS below one quantum); 'smooth' needs
+    ``velocity`` (v_s of tanh(qd / v_s)). Raises
+    InputError when a dead band is asked without rest samples to derive it from."""
+    if kind not in DETECTION_FRICTION_SIGNS:
+        raise InputError(f"detection friction sign '{kind}'; expected one of {', '.join(DETECTION_FRICTION_SIGNS)}")
+    if kind == "model":
+        return None
+    if kind == "exact":
+        return {"friction_sign": "exact", "friction_sign_velocity": 0.0}
+    if velocity is None:
+        if kind == "smooth":
+            raise InputError("a smooth detection friction sign needs its velocity v_s (rad/s)")
+        stats = rest_velocity_noise(runs or [], commands, rest_velocity=rest_velocity, settle_time=settle_time)
+        if stats["seconds"] <= 0 or not np.all(np.isfinite(stats["rms"])):
+            raise InputError(f"no settled rest (every |qd| <= {rest_velocity:g} rad/s for {settle_time:g} s) in the "
+                             "fit runs to derive the friction dead band from; expected holds in the fit runs")
+        # a joint whose velocity reads exactly 0 at rest (quantised) still needs a band above
+        # one quantum: the largest |qd| seen at rest
+        velocity = np.maximum(factor * stats["rms"], stats["max"])
+    v = np.asarray(velocity, float).reshape(-1)
+    if not (np.all(np.isfinite(v)) and np.all(v > 0)):
+        raise InputError(f"detection friction sign velocity {v.tolist()} rad/s; expected finite values > 0")
+    return {"friction_sign": kind, "friction_sign_velocity": [float(x) for x in v]}
+
+
 class NoRestError(FitError):
     """The fit runs do not hold still long enough for a rest band."""
 

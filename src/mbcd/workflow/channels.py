@@ -28,6 +28,12 @@ from ..errors import InputError
 SHARED_TUNING = {"gain": ("momentum",), "beta": ("ndob",), "cutoff": ("fdyn", "direct"),
                  "time_constant": ("smo", "kalman")}
 FILTER_KEYS = ("band",)
+#: tuning keys that are not make_observer keywords but the Coulomb sign the channel's observer
+#: evaluates its model's friction with (:func:`mbcd.detection.standstill.detection_friction_sign`;
+#: absent: the identified model's own sign)
+FRICTION_KEYS = ("friction_sign", "friction_sign_velocity")
+#: tuning keys derived from the fit runs, not written by the user (left out of a channel's name)
+DERIVED_KEYS = ("dt", "q_ref", *FRICTION_KEYS)
 
 
 def _number(text: str, where: str):
@@ -72,7 +78,7 @@ class ChannelSpec:
     @property
     def name(self) -> str:
         """Canonical text, e.g. ``ndob:beta=5`` or ``momentum:gain=30,band=1:20``."""
-        items = [f"{k}={_fmt(v)}" for k, v in sorted(self.tuning.items()) if k not in ("dt", "q_ref")]
+        items = [f"{k}={_fmt(v)}" for k, v in sorted(self.tuning.items()) if k not in DERIVED_KEYS]
         if self.filter:
             items.append(f"band={self.filter['f_low']:g}:{self.filter['f_high']:g}")
         return self.kind + (":" + ",".join(items) if items else "")
@@ -195,11 +201,33 @@ def sampled_tuning(observer: str, tuning: dict, logs) -> dict:
     return out
 
 
+def friction_robot(robot, tuning: dict):
+    """``robot`` (a Robot or an identified model), or a copy of it with the Coulomb sign of the
+    tuning's :data:`FRICTION_KEYS` (the detection-time sign stored with the thresholds). A copy:
+    observers share their robot's C++ model, and other channels keep their own sign."""
+    from ..errors import ModelError
+    from ..observers.base import as_robot
+
+    r = as_robot(robot)
+    if "friction_sign" not in tuning:
+        return r
+    r = r.copy()
+    try:
+        r.set_friction_sign(str(tuning["friction_sign"]), tuning.get("friction_sign_velocity", 0.0))
+    except (ModelError, ValueError) as exc:
+        raise InputError(f"the channel's friction sign {tuning['friction_sign']!r} "
+                         f"(velocity {tuning.get('friction_sign_velocity')!r} rad/s): {exc}") from None
+    return r
+
+
 def make_channel_observer(kind: str, robot, tuning: dict, where: str = "--observer"):
-    """:func:`mbcd.observers.make_observer`, with a tuning keyword the observer does not take
-    reported as an InputError naming it."""
+    """:func:`mbcd.observers.make_observer` on ``robot`` with the tuning's detection-time
+    friction sign applied (:func:`friction_robot`), with a tuning keyword the observer does
+    not take reported as an InputError naming it."""
     from ..observers import make_observer
 
+    robot = friction_robot(robot, tuning)
+    tuning = {k: v for k, v in tuning.items() if k not in FRICTION_KEYS}
     try:
         return make_observer(kind, robot, **tuning)
     except TypeError as exc:

@@ -37,6 +37,9 @@ SCHEMES = ("auto", "static", "time-varying", "friction-aware", "standstill")
 #: motion (benchmarks/detection_real.py; README "Detection on the real UR10e")
 DEFAULT_SCHEME = "auto"
 _RATE_SCHEMES = ("static", "friction-aware", "standstill")
+#: the detection-time Coulomb sign of the observers when none is asked for
+#: (:class:`FitOptions`; benchmarks/detection_real.py --friction, benchmarks/detection.py --friction)
+DEFAULT_DETECTION_FRICTION = "model"
 
 
 @dataclass
@@ -44,7 +47,12 @@ class FitOptions:
     """How to fit: ``scheme`` (:data:`SCHEMES`), ``margin`` (relative widening; None: the
     library default) or ``false_alarm_rate`` (per hour), ``min_duration`` (samples), and for
     ``standstill`` ``rest_velocity`` (rad/s) and ``settle_time`` (s) (None: the defaults of
-    :mod:`mbcd.detection.standstill`)."""
+    :mod:`mbcd.detection.standstill`). ``friction_sign``: the Coulomb sign the observers
+    evaluate the model's friction with at detection (one of
+    :data:`mbcd.detection.standstill.DETECTION_FRICTION_SIGNS`; 'model': the identified sign;
+    None: :data:`DEFAULT_DETECTION_FRICTION`), with ``friction_sign_velocity`` rad/s (None: for a
+    dead band, derived from the fit runs' at-rest velocity noise). It is stored in the
+    thresholds' observer tuning, so detection applies the sign the bounds were fitted with."""
 
     scheme: str = DEFAULT_SCHEME
     margin: Optional[float] = None
@@ -52,10 +60,17 @@ class FitOptions:
     min_duration: int = 1
     rest_velocity: Optional[float] = None
     settle_time: Optional[float] = None
+    friction_sign: Optional[str] = None
+    friction_sign_velocity: Optional[float] = None
 
     def check(self) -> None:
+        from ..detection.standstill import DETECTION_FRICTION_SIGNS
+
         if self.scheme not in SCHEMES:
             raise InputError(f"--scheme is '{self.scheme}'; expected one of {', '.join(SCHEMES)}")
+        if self.friction_sign is not None and self.friction_sign not in DETECTION_FRICTION_SIGNS:
+            raise InputError(f"detection friction sign '{self.friction_sign}'; expected one of "
+                             f"{', '.join(DETECTION_FRICTION_SIGNS)}")
         if self.margin is not None and self.false_alarm_rate is not None:
             raise InputError("--margin and --false-alarm-rate both set the bound level; expected one of them")
         if self.false_alarm_rate is not None:
@@ -190,6 +205,7 @@ def fit_channels(channels: Sequence[Channel], logs, im, model_path, options: Fit
     options.check()
     if options.scheme == "auto":
         return _fit_auto(channels, logs, im, model_path, options, progress)
+    channels = with_detection_friction(channels, logs, im, options)
     need_motion = options.scheme != "static"
     per_channel = [[] for _ in channels]
     for path, log in logs:
@@ -215,6 +231,36 @@ def fit_channels(channels: Sequence[Channel], logs, im, model_path, options: Fit
     out = fits[0].thresholds if len(fits) == 1 else MultiThresholds([f.thresholds for f in fits],
                                                                      [f.name for f in fits])
     return FitResult(out, fits, len(logs), options.scheme)
+
+
+def detection_friction(logs, options: FitOptions) -> Optional[dict]:
+    """The observer tuning keys of the detection-time Coulomb sign of ``options`` for the fit
+    ``logs`` ((path, Log) pairs), or None (the model's own sign)."""
+    from ..detection.standstill import (DEFAULT_REST_VELOCITY, DEFAULT_SETTLE_TIME,
+                                        detection_friction_sign)
+
+    kind = options.friction_sign or DEFAULT_DETECTION_FRICTION
+    return detection_friction_sign(
+        kind, [log for _, log in logs], velocity=options.friction_sign_velocity,
+        rest_velocity=options.rest_velocity or DEFAULT_REST_VELOCITY,
+        settle_time=options.settle_time or DEFAULT_SETTLE_TIME)
+
+
+def with_detection_friction(channels: Sequence[Channel], logs, im, options: FitOptions) -> list[Channel]:
+    """The channels with their observers rebuilt on the model with the detection-time Coulomb
+    sign of ``options`` (:func:`detection_friction`), recorded in each channel's tuning (and so
+    in the thresholds' observer identity); unchanged when it is the model's own sign."""
+    from .channels import make_channel_observer
+
+    keys = detection_friction(logs, options)
+    if keys is None:
+        return list(channels)
+    out = []
+    for ch in channels:
+        tuning = {**ch.tuning, **keys}
+        out.append(Channel(ch.spec, tuning, make_channel_observer(ch.spec.kind, im.robot(), tuning,
+                                                                  f"--observer {ch.name}")))
+    return out
 
 
 def _fit_auto(channels, logs, im, model_path, options: FitOptions, progress) -> FitResult:
