@@ -87,6 +87,28 @@ def test_payload_text_output_and_options(files, tmp_path):
     assert p.returncode == 2 and "--friction" in p.err
 
 
+def test_payload_reference_run_is_a_tare(files, tmp_path):
+    """--reference: an unloaded run of the loaded run's motion (the excite preset of seed 4
+    replayed with other noise) removes an arm model's error (joint 3's link 5 % heavier) from
+    the payload; the JSON names the reference and the paired covariance."""
+    from mbcd import sim
+    from mbcd.io import write_log
+    from mbcd.robots import ur10e
+
+    d, _ = files
+    r = ur10e()
+    traj = sim.excitation(r, np.random.default_rng([4, 1]), q_start=sim.default_start_pose(r), duration=20.0)
+    write_log(sim.simulate(r, trajectory=traj, duration=20.0, rate=RATE, seed=9).log, tmp_path / "tare.csv")
+    args = ["payload", "--model", d / "arm_other.json", "--data", d / "loaded_excite.csv", "--json"]
+    plain = json.loads(mbcd(*args, "--out", tmp_path / "plain.json").stdout)
+    tared = json.loads(mbcd(*args, "--reference", tmp_path / "tare.csv", "--out", tmp_path / "tared.json").stdout)
+    err = lambda f: (abs(f["mass"] - MASS) / MASS, np.abs(np.array(f["com"]) - COM).max())  # noqa: E731
+    assert err(tared)[0] < 0.01 and err(tared)[1] < 0.003
+    assert err(tared)[0] < err(plain)[0]
+    assert tared["info"]["covariance"]["tare"] == "paired" and "reference" in tared["info"]
+    assert "reference" not in plain["info"]
+
+
 def test_detect_accepts_the_loaded_model_and_is_quiet(files):
     d, _ = files
     arm = json.loads(mbcd("detect", "--thresholds", d / "thr.json", "--model", d / "arm.json",

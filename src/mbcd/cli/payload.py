@@ -2,7 +2,7 @@
 The pipeline is :func:`mbcd.workflow.payload.identify_payload_runs`."""
 from __future__ import annotations
 
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
@@ -25,6 +25,9 @@ def payload(
                                                             "with the load on (applied with the payload)"),
     weights: str = typer.Option("joint", "--weights", help="joint (rows of each joint by 1/its residual RMS) | "
                                                            "none"),
+    reference: Optional[List[str]] = typer.Option(
+        None, "--reference", metavar="RUN", help="tare: an unloaded run of the same motion (FILE or FILE@A:B; "
+        "repeat for several); the arm model's error along the payload's columns is fitted on it and removed"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -33,7 +36,8 @@ def payload(
     from ..workflow.payload import identify_payload_runs
 
     res = identify_payload_runs(model, opt.runs(ctx, data), out=out, format=format, rows=rows, topic=topic,
-                                mass=mass, static=static, friction=friction, weights=weights, overwrite=overwrite)
+                                mass=mass, static=static, friction=friction, weights=weights, reference=reference,
+                                overwrite=overwrite)
     if as_json:
         print_json(res.summary())
         return
@@ -63,6 +67,9 @@ def _print_fit(fit) -> None:
     lines.append(f"rank {fit.rank} of {fit.singular_values.size} fitted columns; residual RMS "
                  f"{', '.join(f'{v:.2f}' for v in fit.residual_rms)} N*m (arm alone "
                  f"{', '.join(f'{v:.2f}' for v in fit.residual_rms_arm)})")
+    if "reference" in fit.info:
+        lines.append(f"tare: the arm model's error along the payload's columns removed ({fit.info['covariance'].get('tare')} "
+                     "covariance of the two runs)")
     for c in fit.combinations:
         lines.append(f"  poorly excited: {c['combination']} (relative singular value "
                      f"{c['relative_singular_value']:.2g})")

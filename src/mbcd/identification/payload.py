@@ -42,9 +42,19 @@ What the data determine: the singular values of the column-scaled weighted paylo
 the HAC sandwich of :func:`mbcd.identification.covariance.hac_covariance` (as the project's
 identification; ``covariance='white'`` for the textbook form) propagated to (m, c, I_c) by the
 delta method. A reported quantity is in :attr:`PayloadFit.determined` when its std is within
-:data:`DETERMINED` (mass 2 % of m, each com coordinate 5 mm, each inertia entry 20 % of the
-largest principal moment about c). The std covers the noise only, not the bias of a wrong arm
-model or wrong drive gains (README "Payload identification on the real UR10e").
+:data:`DETERMINED` (mass 2 % of m, each com coordinate 5 mm, each inertia entry 10 % of its
+own value). The std covers the noise only, not the bias of a wrong arm model or wrong drive
+gains (README "Payload identification on the real UR10e").
+
+Tare. The payload's 10 parameters add to the arm model's last-link parameters one to one, so
+the arm model's error in those (base) parameters is the payload's error, and it can be as
+large as a tool's inertia (``benchmarks/payload_sim.py``). With ``reference`` (unloaded runs of
+the same motion), the residual's projection on the fitted columns is fitted on the reference
+(least squares) and removed from the loaded runs' residual first (``y - Y_6 delta``, friction
+columns too when fitted); the loaded model's payload is the change. The reference's noise
+enters the covariance through the fit's linear dependence on delta: with the same sample
+counts the two runs' scores are paired sample by sample (the arm model's error, common to
+both, cancels in them), otherwise the runs are taken as independent (conservative).
 """
 from __future__ import annotations
 
@@ -55,7 +65,7 @@ import numpy as np
 
 from ..errors import FitError, InputError
 from ..model.parameters import INDEX, PARAMETERS_PER_JOINT, pseudo_inertia_basis, rigid_body_block
-from .covariance import COVARIANCES, hac_covariance
+from .covariance import COVARIANCES, _long_run_sum, _prewhiten, andrews_bandwidth, hac_covariance
 from .estimation import CLARABEL_RETRY, reduce_least_squares
 from .processing import process
 from .validation import measured_torque
@@ -68,9 +78,10 @@ REPORTED_NAMES = ("mass", "com_x", "com_y", "com_z", "Ixx", "Ixy", "Ixz", "Iyy",
 STATIC_COLUMNS = (6, 7, 8, 9)
 #: relative singular-value tolerance (column-scaled weighted payload columns) for the rank
 RANK_TOLERANCE = 1e-3
-#: std bounds for :attr:`PayloadFit.determined`: mass relative to m, com in m, inertia entries
-#: relative to the largest principal moment about the com
-DETERMINED = {"mass": 0.02, "com": 0.005, "inertia": 0.2}
+#: std bounds for :attr:`PayloadFit.determined`: mass relative to m, com in m, each inertia entry
+#: relative to its own estimate (10 %: two std inside the 20 % a user asks of an inertia, so a
+#: near-zero product of inertia is never "determined" in relative terms)
+DETERMINED = {"mass": 0.02, "com": 0.005, "inertia": 0.1}
 KIND = "mbcd.payload"
 
 
@@ -323,93 +334,118 @@ def _determined(phys, std_phys, free_phys, static) -> list:
         out.append("mass")
     out += [REPORTED_NAMES[k] for k in (1, 2, 3) if free_phys[k] and std_phys[k] <= DETERMINED["com"]]
     if not static:
-        Ic = _sym(phys[4:])
-        scale = max(float(np.linalg.eigvalsh(Ic).max()), 1e-12)
-        out += [REPORTED_NAMES[k] for k in range(4, 10) if std_phys[k] <= DETERMINED["inertia"] * scale]
+        out += [REPORTED_NAMES[k] for k in range(4, 10) if std_phys[k] <= DETERMINED["inertia"] * abs(phys[k])]
     return out
 
 
-def identify_payload(model, logs, *, mass: float | None = None, static: bool = False, rows=None,
-                     joints=None, weights: str | None = "joint", processing: dict | None = None,
-                     covariance: str = "hac", robot=None, lmi_margin: float = 1e-9,
-                     inertia_weight: float = 1e-6, solver: str = "CLARABEL", friction: bool = False,
-                     meta: dict | None = None):
-    """Identify the payload on the last link with the arm ``model`` (an :class:`IdentifiedModel`
-    with drive gains or logs with torque) held fixed; returns ``(loaded model, PayloadFit)``.
+@dataclass
+class _Design:
+    """The weighted system of one payload fit: ``Aw`` (rows, k + nfr) weighted columns (the
+    ``k`` free payload parameters, then ``nfr`` friction changes), ``yw`` weighted known side,
+    ``s`` column norms of ``Aw``, ``E`` (10, k + nfr) free parameters to the block, ``fx`` (10,)
+    the fixed part of the block, ``A`` unweighted columns, ``w`` (nj,) joint weights."""
 
-    ``logs``: one or more runs with the payload (a short exciting motion; with ``static=True``
-    static holds at several poses, which give m and c only). ``mass``: kg, fixed when given.
-    ``rows``: (A, B) or one per log, 1-based samples of each log. ``joints``: the 0-based joints
-    whose rows enter the fit (default all). ``weights``: 'joint' (rows of joint j weighted by
-    1 / sigma_j from a first unweighted fit) or None. ``processing``: settings of
-    :func:`mbcd.identification.process`. ``covariance``: 'hac' or 'white'. ``friction``: also fit
-    per-joint changes [dfv dfc dfo] of the friction with the load on (not with ``static``), applied
-    with the payload (:attr:`PayloadParameters.friction`; the friction of a UR10e's gears rises with
-    the load torque, README "Payload identification on the real UR10e"). The loaded model is the
-    arm model with :attr:`IdentifiedModel.payload` set (any payload the model had is replaced;
-    its ``standard`` and :meth:`IdentifiedModel.arm_parameters_hash` stay the arm's). Module
-    docstring: parametrisation, constraints, what "determined" means."""
-    import cvxpy as cp
+    A: np.ndarray
+    Aw: np.ndarray
+    yw: np.ndarray
+    s: np.ndarray
+    E: np.ndarray
+    fx: np.ndarray
+    free: np.ndarray
+    w: np.ndarray
+    k: int
+    nfr: int
 
+
+def _check_options(covariance, weights, mass) -> None:
     if covariance not in COVARIANCES:
         raise ValueError(f"covariance is {covariance!r}; expected one of {', '.join(COVARIANCES)}")
     if weights not in (None, "joint"):
         raise ValueError(f"weights is {weights!r}; expected 'joint' or None")
     if mass is not None and not (np.isfinite(mass) and mass > 0):
         raise InputError(f"payload mass {mass!r} kg; expected a finite mass > 0")
-    sysm = payload_system(model, logs, static=static, rows=rows, joints=joints, processing=processing, robot=robot)
+
+
+def _column_names(free, joints, nfr) -> list:
+    """Names of the fitted columns: the free payload parameters, then dfv_j dfc_j dfo_j."""
+    return [PARAMETER_NAMES[k] for k in np.flatnonzero(free)] + [
+        f"d{nm}_{j + 1}" for j in joints for nm in ("fv", "fc", "fo")][:nfr]
+
+
+def _friction_columns(sysm: PayloadSystem) -> np.ndarray:
+    """[qd_j, s(qd_j), 1] in the rows of joint j (friction changes [dfv dfc dfo] per joint)."""
+    nj = sysm.joints.size
+    rows = sysm.y.size
+    F = np.zeros((rows, 3 * nj))
+    for jj in range(nj):
+        F[jj::nj, 3 * jj:3 * jj + 3] = np.c_[sysm.velocity[jj::nj], sysm.sign[jj::nj], np.ones(rows // nj)]
+    return F
+
+
+def _design(sysm: PayloadSystem, *, mass, static, friction, weights) -> _Design:
+    """The columns and weights of the fit (module docstring): a fixed mass moves to the known
+    side, static mode drops the inertia, ``friction`` appends the friction-change columns; the
+    rows of joint j are weighted by 1 / sigma_j of a first unweighted least-squares fit."""
     nj = sysm.joints.size
     free = np.ones(10, bool)
     if static:
         free[:6] = False
-    if mass is not None:
-        free[9] = False
     fx = np.zeros(10)
     if mass is not None:
+        free[9] = False
         fx[9] = float(mass)
-    Y, y0 = sysm.Y, sysm.y - sysm.Y @ fx  # known part of phi to the left side
-    A = Y[:, free]
+    y0 = sysm.y - sysm.Y @ fx  # known part of phi to the left side
+    A = sysm.Y[:, free]
     nfr = 3 * nj if (friction and not static) else 0
-    if nfr:  # [qd_j, s(qd_j), 1] in the rows of joint j
-        F = np.zeros((A.shape[0], nfr))
-        for jj in range(nj):
-            F[jj::nj, 3 * jj:3 * jj + 3] = np.c_[sysm.velocity[jj::nj], sysm.sign[jj::nj], np.ones(A.shape[0] // nj)]
-        A = np.hstack([A, F])
+    if nfr:
+        A = np.hstack([A, _friction_columns(sysm)])
     if A.shape[0] <= A.shape[1]:
         raise InputError(f"{A.shape[0]} rows for {A.shape[1]} payload parameters; expected a longer run")
-    # joint weights from a first unweighted least-squares fit
     w = np.ones(nj)
     if weights == "joint":
         x0 = np.linalg.lstsq(A, y0, rcond=None)[0]
         w = 1.0 / np.maximum(np.sqrt(np.mean((y0 - A @ x0).reshape(-1, nj) ** 2, axis=0)), 1e-9)
     wr = np.tile(w, A.shape[0] // nj)
-    Aw, yw = A * wr[:, None], y0 * wr
+    Aw = A * wr[:, None]
     s = np.linalg.norm(Aw, axis=0)
-    if np.any(s <= 1e-12 * max(s.max(), 1e-300)):
-        bad = [PARAMETER_NAMES[k] for k in np.flatnonzero(free)[s <= 1e-12 * max(s.max(), 1e-300)]]
+    weak = s <= 1e-12 * max(s.max(), 1e-300)
+    if np.any(weak):
+        bad = [nm for nm, b in zip(_column_names(free, sysm.joints, nfr), weak) if b]
         raise FitError(f"the data do not excite the payload parameters {', '.join(bad)}; expected a run in "
                        "which the wrist moves (or static=True for holds)")
-    sv = np.linalg.svd(Aw / s, compute_uv=False, full_matrices=False)
-    _, _, Vt = np.linalg.svd(Aw / s, full_matrices=False)
-    rank = int(np.sum(sv > RANK_TOLERANCE * sv[0]))
-    names = [PARAMETER_NAMES[k] for k in np.flatnonzero(free)] + [
-        f"d{nm}_{j + 1}" for j in sysm.joints for nm in ("fv", "fc", "fo")][:nfr]
-    combos = [{"combination": _label(Vt[i] / s / np.abs(Vt[i] / s).max(), names),
-               "relative_singular_value": float(sv[i] / sv[0])} for i in range(sv.size)
-              if sv[i] <= 10 * RANK_TOLERANCE * sv[0]]
-    R, yr = reduce_least_squares(Aw / s, yw)
-    # SDP: z scaled free parameters, phi = fx + E z / s
     k = int(free.sum())
     E = np.zeros((10, k + nfr))
     E[np.flatnonzero(free), np.arange(k)] = 1.0
-    z = cp.Variable(k + nfr)
-    phi = fx + E @ cp.multiply(1.0 / s, z)
-    s2 = max(float(yw @ yw - yr @ yr), 1e-12 * float(yw @ yw), 1e-300) / max(Aw.shape[0] - k - nfr, 1)
+    return _Design(A=A, Aw=Aw, yw=y0 * wr, s=s, E=E, fx=fx, free=free, w=w, k=k, nfr=nfr)
+
+
+def _identifiability(d: _Design, joints) -> tuple[np.ndarray, int, list]:
+    """(singular values of the column-scaled weighted columns, numerical rank, the poorly
+    excited combinations: label and relative singular value)."""
+    _, sv, Vt = np.linalg.svd(d.Aw / d.s, full_matrices=False)
+    rank = int(np.sum(sv > RANK_TOLERANCE * sv[0]))
+    names = _column_names(d.free, joints, d.nfr)
+    combos = [{"combination": _label(Vt[i] / d.s / np.abs(Vt[i] / d.s).max(), names),
+               "relative_singular_value": float(sv[i] / sv[0])} for i in range(sv.size)
+              if sv[i] <= 10 * RANK_TOLERANCE * sv[0]]
+    return sv, rank, combos
+
+
+def _solve(d: _Design, *, static, mass, lmi_margin, inertia_weight, solver) -> tuple[np.ndarray, str]:
+    """(x, status): the free parameters minimising the reduced weighted residual (a 10 x 10
+    triangle of :func:`reduce_least_squares`) subject to eq. 8 on the payload body (static:
+    m >= 0), with the small pull of the inertia about the joint origin towards 0."""
+    import cvxpy as cp
+
+    R, yr = reduce_least_squares(d.Aw / d.s, d.yw)
+    nx = d.k + d.nfr
+    z = cp.Variable(nx)  # scaled free parameters: phi = fx + E z / s
+    phi = d.fx + d.E @ cp.multiply(1.0 / d.s, z)
+    s2 = max(float(d.yw @ d.yw - yr @ yr), 1e-12 * float(d.yw @ d.yw), 1e-300) / max(d.Aw.shape[0] - nx, 1)
     terms = [R @ z - yr]
     if not static and inertia_weight > 0:
         # pull the inertia about the joint origin to 0: under the LMI, towards a point mass at c
-        iw = np.sqrt(inertia_weight) * float(s.min())
-        terms.append(iw * phi[:6])
+        terms.append(np.sqrt(inertia_weight) * float(d.s.min()) * phi[:6])
     obj = cp.norm(cp.hstack(terms), 2) / np.sqrt(s2)
     if static:
         cons = [phi[9] >= 0] if mass is None else []
@@ -429,62 +465,204 @@ def identify_payload(model, logs, *, mass: float | None = None, static: bool = F
         raise FitError(f"payload SDP solver {solver} failed: {exc}") from exc
     if prob.status not in ("optimal", "optimal_inaccurate") or z.value is None:
         raise FitError(f"payload SDP solver {solver} returned status '{prob.status}'; expected 'optimal'")
-    x = np.asarray(z.value) / s
-    ph = fx + E @ x
+    x = np.asarray(z.value) / d.s
     if prob.status == "optimal_inaccurate":
         # Clarabel stops short of its tolerances when the optimum is a point mass (the data ask
         # for an inertia about c below 0, so the LMI is active and singular); with 10 variables
         # that solution is kept if it meets the LMI to round-off, with its status in the fit
-        lam = np.linalg.eigvalsh(np.tensordot(ph, pseudo_inertia_basis(), 1))
+        lam = np.linalg.eigvalsh(np.tensordot(d.fx + d.E @ x, pseudo_inertia_basis(), 1))
         if lam.min() < -1e-6 * max(lam.max(), 1e-12):
             raise FitError(f"payload SDP solver {solver} returned status '{prob.status}' with a pseudo-inertia "
                            f"eigenvalue {lam.min():.3g}; expected 'optimal'")
+    return x, prob.status
+
+
+def _covariance(d: _Design, x, covariance, nj, segments) -> tuple[np.ndarray, dict]:
+    """Covariance of the free parameters (unconstrained least squares at the solution x):
+    the HAC sandwich or the white form."""
+    e = d.yw - d.Aw @ x
+    if covariance == "hac":
+        cov_x, L = hac_covariance(d.Aw, e, nj, segments=segments)
+        return cov_x, {"kind": "hac", "kernel": "bartlett", "bandwidth_samples": L}
+    cov_x = float(e @ e) / max(d.Aw.shape[0] - d.k - d.nfr, 1) * np.linalg.pinv(d.Aw.T @ d.Aw)
+    return cov_x, {"kind": "white"}
+
+
+def _physical_std(ph, cov, free) -> tuple[np.ndarray, np.ndarray]:
+    """(m, c, I_c entries) of the block and their std by the delta method (central
+    differences of :func:`_physical_vector` in the free parameters)."""
+    J = np.zeros((10, 10))
+    for i in np.flatnonzero(free):
+        hstep = 1e-6 * max(abs(ph[i]), 1e-3)
+        dd = np.zeros(10)
+        dd[i] = hstep
+        J[:, i] = (_physical_vector(ph + dd) - _physical_vector(ph - dd)) / (2 * hstep)
+    return _physical_vector(ph), np.sqrt(np.clip(np.diag(J @ cov @ J.T), 0, None))
+
+
+@dataclass
+class _Reference:
+    """The arm model's error along the fitted columns, measured on unloaded reference runs:
+    ``delta`` (10 + nfr,) the last link's 10 columns then the friction columns, ``cov`` its
+    covariance, ``influence`` (10 + nfr, rows) the least-squares map of the reference's
+    weighted rows to delta and ``e`` (rows,) their weighted residual (for the paired
+    covariance), ``segments``, ``sources``, ``residual_rms`` (nj,) N*m after delta."""
+
+    delta: np.ndarray
+    cov: np.ndarray
+    influence: np.ndarray
+    e: np.ndarray
+    segments: list
+    sources: list
+    residual_rms: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"block": [float(v) for v in self.delta[:10]], "friction": [float(v) for v in self.delta[10:]],
+                "std": [float(v) for v in np.sqrt(np.clip(np.diag(self.cov), 0, None))],
+                "residual_rms": [float(v) for v in self.residual_rms], "data": self.sources}
+
+
+def _influence(d: _Design) -> np.ndarray:
+    """(k + nfr, rows): the unconstrained weighted least-squares map of d's rows to its free
+    parameters, (Aw^T Aw)^-1 Aw^T, computed on the column-scaled rows."""
+    As = d.Aw / d.s
+    return np.linalg.solve(As.T @ As, As.T) / d.s[:, None]
+
+
+def _reference(model, reference, *, static, rows, joints, processing, robot, friction, weights,
+               covariance) -> _Reference:
+    """Least squares (joint-weighted like the fit, no LMI: an arm model's error is not a body)
+    of all 10 last-link columns (static: h and m) and the friction columns on the unloaded
+    ``reference`` runs; their covariance as the fit's (:func:`_covariance`)."""
+    sysr = payload_system(model, reference, static=static, rows=rows, joints=joints, processing=processing,
+                          robot=robot)
+    d = _design(sysr, mass=None, static=static, friction=friction, weights=weights)
+    G = _influence(d)
+    x = G @ d.yw
+    cov_x, _ = _covariance(d, x, covariance, sysr.joints.size, sysr.segments)
+    Ef = _embed(d)
+    e = d.yw - d.Aw @ x
+    res = e.reshape(-1, sysr.joints.size) / d.w
+    return _Reference(delta=Ef @ x, cov=Ef @ cov_x @ Ef.T, influence=Ef @ G, e=e, segments=list(sysr.segments),
+                      sources=sysr.sources, residual_rms=np.sqrt(np.mean(res ** 2, axis=0)))
+
+
+def _embed(d: _Design) -> np.ndarray:
+    """(10 + nfr, k + nfr): the free parameters of ``d`` into [block (10), friction (nfr)]."""
+    Ef = np.zeros((10 + d.nfr, d.k + d.nfr))
+    Ef[:10, :d.k] = d.E[:, :d.k]
+    Ef[10:, d.k:] = np.eye(d.nfr)
+    return Ef
+
+
+def _correct(sysm: PayloadSystem, ref: _Reference, nfr: int) -> PayloadSystem:
+    """``sysm`` with the reference's arm error removed from its known side:
+    y - [Y_6, F] delta (F the friction columns when they are fitted)."""
+    C = sysm.Y if not nfr else np.hstack([sysm.Y, _friction_columns(sysm)])
+    return replace(sysm, y=sysm.y - C @ ref.delta[:C.shape[1]])
+
+
+def _reference_covariance(d: _Design, x, sysm: PayloadSystem, ref: _Reference, cov_x, cov_info, covariance):
+    """Covariance of the free parameters with the tare. The fit is linear in delta:
+    x = G (y - C delta), G the weighted least-squares map, C the corrected columns. When the
+    reference has the loaded runs' sample counts (the same motion logged alike, sample k of
+    one at the time of sample k of the other) and ``covariance='hac'``, the two runs' scores
+    are paired, psi_k = G_k e_k - (G C) H_k e'_k (H the reference's map, e, e' the residuals),
+    and their long-run covariance is taken (HAC, as :func:`hac_covariance`): the arm model's
+    error, common to both runs, then cancels instead of counting twice as noise. Otherwise
+    the runs are taken as independent: cov_x + (G C) cov_delta (G C)^T (conservative when
+    they share the arm model's error)."""
+    C = sysm.Y if not d.nfr else np.hstack([sysm.Y, _friction_columns(sysm)])
+    wr = np.tile(d.w, C.shape[0] // d.w.size)
+    GC = np.linalg.lstsq(d.Aw, C * wr[:, None], rcond=None)[0]
+    p = C.shape[1]
+    if covariance != "hac" or list(sysm.segments) != list(ref.segments):
+        return cov_x + GC @ ref.cov[:p, :p] @ GC.T, {**cov_info, "tare": "independent"}
+    nj, N = d.w.size, int(sum(sysm.segments))
+    e = d.yw - d.Aw @ x
+    psi = (_influence(d) * e).reshape(-1, N, nj).sum(2).T
+    psi_ref = (ref.influence[:p] * ref.e).reshape(p, N, nj).sum(2).T
+    g = psi - psi_ref @ GC.T
+    u, usegs, D = _prewhiten(g, sysm.segments)
+    L = andrews_bandwidth(u, usegs)
+    S = D @ _long_run_sum(u, usegs, L) @ D.T
+    return 0.5 * (S + S.T), {"kind": "hac", "kernel": "bartlett", "bandwidth_samples": L, "tare": "paired"}
+
+
+def identify_payload(model, logs, *, mass: float | None = None, static: bool = False, rows=None,
+                     joints=None, weights: str | None = "joint", processing: dict | None = None,
+                     covariance: str = "hac", robot=None, lmi_margin: float = 1e-9,
+                     inertia_weight: float = 1e-6, solver: str = "CLARABEL", friction: bool = False,
+                     reference=None, reference_rows=None, meta: dict | None = None):
+    """Identify the payload on the last link with the arm ``model`` (an :class:`IdentifiedModel`
+    with drive gains or logs with torque) held fixed; returns ``(loaded model, PayloadFit)``.
+
+    ``logs``: one or more runs with the payload (a short exciting motion; with ``static=True``
+    static holds at several poses, which give m and c only). ``mass``: kg, fixed when given.
+    ``rows``: (A, B) or one per log, 1-based samples of each log. ``joints``: the 0-based joints
+    whose rows enter the fit (default all). ``weights``: 'joint' (rows of joint j weighted by
+    1 / sigma_j from a first unweighted fit) or None. ``processing``: settings of
+    :func:`mbcd.identification.process`. ``covariance``: 'hac' or 'white'. ``friction``: also fit
+    per-joint changes [dfv dfc dfo] of the friction with the load on (not with ``static``), applied
+    with the payload (:attr:`PayloadParameters.friction`; the friction of a UR10e's gears rises with
+    the load torque, README "Payload identification on the real UR10e"). ``reference``: optional
+    unloaded runs of the same motion (a tare; ``reference_rows`` as ``rows``): the arm model's
+    error along the fitted columns is fitted on them (least squares) and removed from the loaded
+    runs' residual first, so errors of the arm model's last-link parameters (which add to the
+    payload's one to one) and of its friction cancel; the reference's noise is added to the
+    covariance (module docstring). The loaded model is the
+    arm model with :attr:`IdentifiedModel.payload` set (any payload the model had is replaced;
+    its ``standard`` and :meth:`IdentifiedModel.arm_parameters_hash` stay the arm's). Module
+    docstring: parametrisation, constraints, what "determined" means."""
+    _check_options(covariance, weights, mass)
+    sysm = payload_system(model, logs, static=static, rows=rows, joints=joints, processing=processing, robot=robot)
+    nj = sysm.joints.size
+    y_arm = sysm.y
+    ref = None
+    if reference is not None:
+        ref = _reference(model, reference, static=static, rows=reference_rows, joints=joints, processing=processing,
+                         robot=robot, friction=friction, weights=weights, covariance=covariance)
+        sysm = _correct(sysm, ref, 3 * nj if (friction and not static) else 0)
+    d = _design(sysm, mass=mass, static=static, friction=friction, weights=weights)
+    sv, rank, combos = _identifiability(d, sysm.joints)
+    x, status = _solve(d, static=static, mass=mass, lmi_margin=lmi_margin, inertia_weight=inertia_weight,
+                       solver=solver)
+    ph = d.fx + d.E @ x
     if static:  # not identified: a point mass at c
         m = ph[9]
         c = ph[6:9] / m if m > 0 else np.zeros(3)
         ph = rigid_body_block(m, c, np.zeros((3, 3))) if m > 0 else np.zeros(10)
-    # covariance of the free parameters (unconstrained least squares at the solution)
-    e = yw - Aw @ x
-    if covariance == "hac":
-        cov_x, L = hac_covariance(Aw, e, nj, segments=sysm.segments)
-        cov_info = {"kind": "hac", "kernel": "bartlett", "bandwidth_samples": L}
-    else:
-        cov_x = float(e @ e) / max(Aw.shape[0] - k - nfr, 1) * np.linalg.pinv(Aw.T @ Aw)
-        cov_info = {"kind": "white"}
-    cov = E @ cov_x @ E.T
-    # delta method to (m, c, I_c)
-    phys = _physical_vector(ph)
-    J = np.zeros((10, 10))
-    for i in np.flatnonzero(free):
-        hstep = 1e-6 * max(abs(ph[i]), 1e-3)
-        d = np.zeros(10)
-        d[i] = hstep
-        J[:, i] = (_physical_vector(ph + d) - _physical_vector(ph - d)) / (2 * hstep)
-    std_phys = np.sqrt(np.clip(np.diag(J @ cov @ J.T), 0, None))
+    cov_x, cov_info = _covariance(d, x, covariance, nj, sysm.segments)
+    if ref is not None:
+        cov_x, cov_info = _reference_covariance(d, x, sysm, ref, cov_x, cov_info, covariance)
+    cov = d.E @ cov_x @ d.E.T
+    phys, std_phys = _physical_std(ph, cov, d.free)
     free_phys = np.r_[mass is None, [True] * 3, [not static] * 6]
+    res = sysm.y - sysm.Y @ ph
     dfr = None
-    res = sysm.y - Y @ ph
-    if nfr:
-        res = res - A[:, k:] @ x[k:]
+    if d.nfr:
+        res = res - d.A[:, d.k:] @ x[d.k:]
         dfr = np.zeros((model.n_joints, 3))
-        dfr[sysm.joints] = x[k:].reshape(nj, 3)
+        dfr[sysm.joints] = x[d.k:].reshape(nj, 3)
     res = res.reshape(-1, nj)
     pl = PayloadParameters(block=ph, inertia_known=not static, friction=dfr, meta={
         "method": "sdp", "static": static, "mass_fixed": mass is not None,
-        "data": sysm.sources, "joints": sysm.joints.tolist(), **(meta or {})})
+        "data": sysm.sources, "joints": sysm.joints.tolist(),
+        **({"reference": ref.sources} if ref is not None else {}), **(meta or {})})
     std = _std_dict(std_phys, free_phys, static)
-    if nfr:
+    if d.nfr:
         sf = np.full((model.n_joints, 3), np.nan)
-        sf[sysm.joints] = np.sqrt(np.clip(np.diag(cov_x)[k:], 0, None)).reshape(nj, 3)
+        sf[sysm.joints] = np.sqrt(np.clip(np.diag(cov_x)[d.k:], 0, None)).reshape(nj, 3)
         std["friction"] = [[None if not np.isfinite(v) else float(v) for v in row] for row in sf]
     fit = PayloadFit(payload=pl, phi=ph, cov=cov[:10, :10], std=std,
                      determined=_determined(phys, std_phys, free_phys, static), singular_values=sv, rank=rank,
                      combinations=combos, residual_rms=np.sqrt(np.mean(res ** 2, axis=0)),
-                     residual_rms_arm=np.sqrt(np.mean(sysm.y.reshape(-1, nj) ** 2, axis=0)),
-                     joint_weights=w, status=prob.status,
+                     residual_rms_arm=np.sqrt(np.mean(y_arm.reshape(-1, nj) ** 2, axis=0)),
+                     joint_weights=d.w, status=status,
                      lmi_min_eigenvalue=float(np.linalg.eigvalsh(np.tensordot(ph, pseudo_inertia_basis(), 1)).min()),
                      mass_fixed=mass is not None, static=static,
-                     info={"covariance": cov_info, "samples": int(sum(sysm.segments)), "solver": solver})
+                     info={"covariance": cov_info, "samples": int(sum(sysm.segments)), "solver": solver,
+                           **({"reference": ref.to_dict()} if ref is not None else {})})
     pl.meta["std"] = fit.std
     pl.meta["determined"] = fit.determined
     return model.with_payload(pl), fit

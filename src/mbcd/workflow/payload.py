@@ -37,12 +37,13 @@ class PayloadOutcome:
 def identify_payload_runs(model: Path, data: Sequence[str], *, out: Path, format: Optional[str] = None,
                           rows: Optional[str] = None, topic: Optional[str] = None, mass: Optional[float] = None,
                           static: bool = False, friction: bool = False, weights: str = "joint",
-                          overwrite: bool = False) -> PayloadOutcome:
+                          reference: Optional[Sequence[str]] = None, overwrite: bool = False) -> PayloadOutcome:
     """Read the runs with the payload (FILE or FILE@A:B; torque from the arm model's drive gains
     when the logs carry currents), fit the payload with the arm ``model`` fixed
     (:func:`mbcd.identification.identify_payload`: ``mass`` kg fixed when given, ``static`` for
-    holds, ``friction`` for per-joint friction changes, ``weights`` 'joint' or 'none') and write
-    the loaded model to ``out`` (checked before the fit)."""
+    holds, ``friction`` for per-joint friction changes, ``weights`` 'joint' or 'none',
+    ``reference`` unloaded runs of the same motion as a tare, FILE or FILE@A:B, ``rows`` applying
+    to them too) and write the loaded model to ``out`` (checked before the fit)."""
     from ..identification import identify_payload
     from ..identification.model import IdentifiedModel
     from ..io.atomic import check_writable
@@ -60,10 +61,12 @@ def identify_payload_runs(model: Path, data: Sequence[str], *, out: Path, format
     if arm.payload is not None:  # replaced by the fit; say so rather than stack payloads
         arm = arm.with_payload(None)
     runs = read_runs(list(data), format, rows, arm, topic)
+    refs = read_runs(list(reference), format, rows, arm, topic) if reference else None
     loaded, fit = identify_payload(arm, [log for _, log in runs], mass=mass, static=static, friction=friction,
                                    weights=None if weights == "none" else weights,
-                                   meta={"arm_model": str(Path(model).resolve()),
-                                         "runs": [p for p, _ in runs]})
+                                   reference=None if refs is None else [log for _, log in refs],
+                                   meta={"arm_model": str(Path(model).resolve()), "runs": [p for p, _ in runs],
+                                         **({"reference_runs": [p for p, _ in refs]} if refs else {})})
     loaded.to_json(out, overwrite=overwrite)
     return PayloadOutcome(loaded, fit, out, [p for p, _ in runs])
 
