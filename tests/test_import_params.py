@@ -290,6 +290,9 @@ def test_paper_reader_and_its_errors(tmp_path):
     msg = _cli_error("import-params", "--table", table, "--format", "paper-ur10e", "--frames", tmp_path / "no.urdf",
                      "--out", tmp_path / "m.json")
     assert "no.urdf" in msg and "not found" in msg
+    msg = _cli_error("import-params", "--table", tmp_path / "none.txt", "--format", "paper-ur10e",
+                     "--out", tmp_path / "m.json")
+    assert msg == f"{tmp_path / 'none.txt'}: parameter table not found"
     msg = _cli_error("import-params", "--table", table, "--format", "matlab", "--out", tmp_path / "m.json")
     assert "expected one of paper-ur10e, csv" in msg
     assert not (tmp_path / "m.json").exists()

@@ -89,8 +89,8 @@ def import_parameters(robot, table, format: str, *, out, frames=None, friction_s
         raise InputError(f"unknown parameter table format {format!r}; expected one of {', '.join(TABLE_FORMATS)}",
                          file=table)
     check_writable(out, overwrite)  # fail before the work, not after it
+    pub = read_parameter_table(table, fmt, robot.n)  # a missing table is named before its frames
     frames_path = paper_frames_path(table, frames) if fmt == "paper-ur10e" else None
-    pub = read_parameter_table(table, fmt, robot.n)
     if pub.n_joints != robot.n:
         raise InputError(f"the table has parameters of {pub.n_joints} joints; robot '{robot.name}' has {robot.n}",
                          file=table)
