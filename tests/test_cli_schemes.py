@@ -243,10 +243,11 @@ def test_refusals_are_one_line_with_exit_2(d, tmp_path):
         _one_line_error(mbcd(*args, check=False), *needles)
     assert not out.exists()
     # export-cpp: what the C++ example cannot run, named in one line; nothing written
-    mbcd("thresholds", "--scheme", "static", *m, "--observer", "momentum:gain=30", "--observer", "momentum:gain=10", *free,
+    mbcd("thresholds", "--scheme", "static", *m, "--observer", "momentum:gain=30", "--observer", "ndob:beta=20", *free,
          "--out", tmp_path / "multi.json")
     mbcd("thresholds", "--scheme", "static", *m, "--gain", 30, "--band-pass", "1:20", *free, "--out", tmp_path / "band.json")
-    for thr, needle in (("multi.json", "2 detection channels"), ("band.json", "band_pass filter")):
+    for thr, needle in (("multi.json", "channel 'ndob:beta=20': thresholds were fitted on the 'ndob' observer"),
+                        ("band.json", "band_pass filter")):
         p = mbcd("export-cpp", *m, "--thresholds", tmp_path / thr, "--out-dir", tmp_path, check=False)
         _one_line_error(p, needle, thr)
     assert not (tmp_path / "thresholds.txt").exists() and not (tmp_path / "params.txt").exists()

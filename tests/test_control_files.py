@@ -12,7 +12,8 @@ from mbcd.detection import StaticThresholds, TimeVaryingThresholds, model_identi
 from mbcd.errors import InputError
 from mbcd.identification import compute_base_parameters
 from mbcd.identification.model import IdentifiedModel
-from mbcd.io.control_files import (read_keyed_file, write_parameter_file, write_standstill_file,
+from mbcd.io.control_files import (ChannelRows, read_channel_file, read_keyed_file, standstill_rows, static_rows,
+                                   write_multi_file, write_parameter_file, write_standstill_file,
                                    write_threshold_file, write_time_varying_file)
 from mbcd.robots import ur10e
 
@@ -107,3 +108,34 @@ def test_threshold_file_version_2_keeps_the_version_1_keys_and_checks_values(tmp
     with pytest.raises(InputError, match="lower0"):
         write_time_varying_file(tmp_path / "tv.txt", up, lo, coef, coef, reversal_velocity=0.05)
     assert not (tmp_path / "ss2.txt").exists() and not (tmp_path / "tv.txt").exists()
+
+
+def test_threshold_file_version_3_holds_several_channels_and_one_command(tmp_path):
+    """Several channels (format version 3): a header with the channel count and the command's
+    drive gains, then one version-2 body per channel; read back block by block, exactly."""
+    lo, up = -np.arange(1.0, 7.0), np.arange(1.0, 7.0)
+    coef = np.zeros((3, 6))
+    kw = dict(reversal_velocity=0.05, rest_bound=np.full(6, 0.7), rest_velocity=0.01, settle_time=1.0,
+              startup_time=-1.0, baseline_time=0.05, drift_time=np.inf, drift_gate=0.5)
+    K = np.arange(1.0, 7.0) / 10
+    ss = ChannelRows("standstill", standstill_rows(None, lo, up, coef, coef, command_tolerance=np.full(6, 0.3), **kw),
+                     3, 30.0, "momentum:gain=30")
+    st = ChannelRows("static", static_rows(None, 2 * lo, 2 * up), 1, 5.0, "momentum:gain=5")
+    write_multi_file(tmp_path / "m.txt", [st, ss], command_drive_gains=K)
+    head, blocks = read_channel_file(tmp_path / "m.txt")
+    assert head == {"version": [3.0], "channels": [2.0], "command_drive_gains": K.tolist()}
+    assert blocks[0] == {"static": [], "momentum_gain": [5.0], "lower": (2 * lo).tolist(), "upper": (2 * up).tolist(),
+                         "min_duration": [1.0]}
+    assert blocks[1]["standstill"] == [] and blocks[1]["momentum_gain"] == [30.0] and blocks[1]["min_duration"] == [3.0]
+    assert blocks[1]["rest_bound"] == [0.7] * 6 and blocks[1]["command_tolerance"] == [0.3] * 6
+    assert "command_drive_gains" not in blocks[1]
+    assert "channel 2  # momentum:gain=30" in (tmp_path / "m.txt").read_text()
+    # a version-2 file reads as one block without a header
+    write_threshold_file(tmp_path / "s.txt", lo, up, 2, gain=30.0)
+    assert read_channel_file(tmp_path / "s.txt") == ({}, [read_keyed_file(tmp_path / "s.txt")])
+    # the command goes with its drive gains, and only then
+    with pytest.raises(InputError, match="drive gains"):
+        write_multi_file(tmp_path / "bad.txt", [st, ss])
+    with pytest.raises(InputError, match="drive gains"):
+        write_multi_file(tmp_path / "bad.txt", [st], command_drive_gains=K)
+    assert not (tmp_path / "bad.txt").exists()

@@ -220,3 +220,83 @@ def test_cpp_collision_monitor_runs_standstill_bounds_like_python(examples, tmp_
     assert onset < ev[0][0] < onset + 0.3
     assert ev[0][0] == pytest.approx(py.events[0].time, abs=1e-6) and len(ev) == len(py.events)
     assert monitor("hold3") == []
+
+
+@needs_cmake
+def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, tmp_path):
+    """Several channels in the C++ loop (format version 3): a standstill-aware channel on the
+    momentum observer with gain 30 and a friction-aware (time-varying) channel on gain 5, composed into one multi
+    thresholds file and exported by `mbcd export-cpp`. The C++ program (one observer per channel,
+    one MultiDetector) gives exactly the events of the Python fused path with rearm (time and
+    channel that fired first, one event per excursion) on a pushed held arm and on the fit's
+    moving run pushed, after the true onsets, and none on a held-out hold."""
+    from mbcd import sim
+    from mbcd.detection import load_thresholds
+    from mbcd.detection.multi import MultiThresholds
+    from mbcd.identification import compute_base_parameters
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.io.control_files import read_channel_file
+    from mbcd.workflow.channels import read_runs
+    from mbcd.workflow.schemes import detect_log
+    from test_cli_detect import mbcd
+
+    nominal = ur10e()
+    truth = sim.default_truth(nominal)
+    pi = truth.robot.parameters.vector
+    b = compute_base_parameters(nominal)
+    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
+                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(tmp_path / "model.json")
+    runs = {"free": ("ptp", 11, 10.0, []), "hold1": ("hold", 12, 6.0, []), "hold2": ("hold", 13, 6.0, []),
+            "hold3": ("hold", 14, 6.0, []),
+            "hit": ("hold", 15, 6.0, [sim.Push(t=4.0, link=4, force=25.0, rise=0.3)]),
+            "movehit": ("ptp", 11, 10.0, [sim.Push(t=6.0, link=4, force=100.0, rise=0.2)])}  # free's motion
+    logs = {}
+    for name, (preset, seed, duration, coll) in runs.items():
+        logs[name] = sim.simulate(nominal, preset=preset, duration=duration, rate=500.0, seed=seed,
+                                  collisions=coll).log
+        write_log(logs[name], tmp_path / f"{name}.csv")
+    data = ("--data", *(tmp_path / f"{n}.csv" for n in ("free", "hold1", "hold2")))
+    mbcd("thresholds", "--model", tmp_path / "model.json", "--gain", 30, "--scheme", "standstill", *data, "--out",
+         tmp_path / "ss.json")
+    mbcd("thresholds", "--model", tmp_path / "model.json", "--gain", 5, "--scheme", "friction-aware", *data, "--out",
+         tmp_path / "fa.json")
+    thr = MultiThresholds([load_thresholds(tmp_path / "ss.json"), load_thresholds(tmp_path / "fa.json")],
+                          ["momentum:gain=30 standstill", "momentum:gain=5 friction-aware"])
+    thr.to_json(tmp_path / "multi.json")
+    info = json.loads(mbcd("export-cpp", "--model", tmp_path / "model.json", "--thresholds", tmp_path / "multi.json",
+                           "--out-dir", tmp_path, "--json").stdout)
+    assert info["scheme"] == "multi" and info["gain"] == [30.0, 5.0] and "--gain" not in info["command"]
+    head, blocks = read_channel_file(info["thresholds"])
+    assert head["version"] == [3.0] and head["channels"] == [2.0] and len(head["command_drive_gains"]) == 6
+    assert [bl["momentum_gain"] for bl in blocks] == [[30.0], [5.0]]
+    assert "standstill" in blocks[0] and "time_varying" in blocks[1] and "command_tolerance" in blocks[0]
+
+    def monitor(name, *extra):
+        p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
+                            str(tmp_path / f"{name}.csv"), "--params", info["params"], *extra],
+                           capture_output=True, text=True, timeout=120)
+        return p
+
+    def channels_of_events(stdout):
+        return [int(dict(item.split("=", 1) for item in line.split()[1:])["channel"])
+                for line in stdout.splitlines() if line.startswith("event ")]
+
+    loaded = load_thresholds(tmp_path / "multi.json")
+    im = IdentifiedModel.from_json(tmp_path / "model.json")
+    for name in ("hit", "movehit"):
+        (path, log), = read_runs([str(tmp_path / f"{name}.csv")], None, None, im)
+        py = detect_log(loaded, im, log, path, rearm=True).result
+        p = monitor(name)
+        assert p.returncode == 0, p.stderr
+        ev = _events(p.stdout)
+        onset = float(logs[name].t[np.flatnonzero(logs[name].collision)[0]])
+        assert ev and py.events, f"the push of {name} was not detected"
+        assert onset < ev[0][0] < onset + 0.3
+        assert [t for t, _ in ev] == pytest.approx([e.time for e in py.events], abs=1e-6)
+        assert channels_of_events(p.stdout) == [e.channel for e in py.events]
+        assert [j for _, j in ev] == [e.first_joint + 1 for e in py.events]
+    p = monitor("hold3")
+    assert p.returncode == 0 and _events(p.stdout) == []
+    # a version-3 file takes each channel's gain: --gain is refused with a message
+    p = monitor("hold3", "--gain", "30")
+    assert p.returncode == 2 and "version-3" in p.stderr

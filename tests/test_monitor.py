@@ -52,6 +52,13 @@ def d(tmp_path_factory):
     mbcd("thresholds", "--model", d / "model.json", *free, "--out", d / "thr.json")
     mbcd("thresholds", "--model", d / "model.json", "--scheme", "static", "--observer", "momentum:gain=30",
          "--observer", "ndob:beta=20", *free, "--out", d / "multi.json")
+    # a standstill-aware channel and a static one in one fused detector
+    from mbcd.detection import load_thresholds
+    from mbcd.detection.multi import MultiThresholds
+
+    multi = load_thresholds(d / "multi.json")
+    MultiThresholds([load_thresholds(d / "thr.json"), multi.channels[1]], ["standstill", multi.names[1]]).to_json(
+        d / "mixed.json")
     return d
 
 
@@ -67,7 +74,7 @@ def _offline(d, thr):
     return t, im, log, detect_log(t, im, log, path, rearm=True).result
 
 
-@pytest.mark.parametrize("thr", ["thr.json", "multi.json"])
+@pytest.mark.parametrize("thr", ["thr.json", "multi.json", "mixed.json"])
 def test_monitor_on_a_recording_gives_the_offline_events(d, thr):
     from mbcd.io import read_log
     from mbcd.workflow.monitor import monitor_log
@@ -75,10 +82,11 @@ def test_monitor_on_a_recording_gives_the_offline_events(d, thr):
     t, im, log, res = _offline(d, thr)
     m = monitor_log(t, im, read_log(d / "hit.csv"))
     assert res.detected and m.events
-    if thr == "thr.json":  # one channel: every event of --rearm, at the same sample
-        assert [(e.sample, e.time, e.joints) for e in m.events] == [(e.sample, e.time, [j + 1 for j in e.joints])
-                                                                    for e in res.events]
-    first = min(m.events, key=lambda e: (e.sample, e.channel))
+    # one fused detector live and offline: every event of --rearm, at the same sample, from the
+    # same channel (one event per excursion however many channels see it)
+    assert [(e.sample, e.time, e.channel, e.joints) for e in m.events] == [
+        (e.sample, e.time, e.channel, [j + 1 for j in e.joints]) for e in res.events]
+    first = m.events[0]
     assert (first.sample, first.time) == (res.events[0].sample, res.events[0].time)
     assert 2.0 <= first.time <= 2.1
     assert m.summary()["dropped"] == 0

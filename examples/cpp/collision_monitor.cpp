@@ -1,16 +1,18 @@
 // Example: model-based collision detection as a 1 kHz controller would run it.
 //
 // For every row of a log in mbcd's CSV format (header t,q1..qn,qd1..qn,tau1..taun,...;
-// '#' lines before the header are skipped) the program calls the momentum observer's
-// step() (paper eq. 25) and the detector's step() (section 3.4; static, time-varying /
-// friction-aware or standstill-aware bounds, all run by one mbcd::StandstillDetector),
-// exactly once per sample, with no allocation inside the loop, and prints one line per event:
+// '#' lines before the header are skipped) the program calls, exactly once per sample and
+// with no allocation inside the loop, the step() of one momentum observer (paper eq. 25) per
+// detection channel and the step() of one mbcd::MultiDetector that fuses the channels by OR
+// (section 3.4; each channel static, time-varying / friction-aware or standstill-aware: all
+// are standstill detectors, a static or time-varying one never at rest). One line per event:
 //
-//   event t=6.052000 sample=6052 first_joint=1 joints=1,2 tau_d=61.2,-7.9,...
+//   event t=6.052000 sample=6052 channel=0 first_joint=1 joints=1,2 tau_d=61.2,-7.9,...
 //
-// After an event the detector re-arms once every joint is back inside its bounds (so
-// each excursion is one event; a real controller would stop the robot instead). The
-// last line is "summary samples=N events=K".
+// (channel: 0-based, the channel that fired first; tau_d: that channel's estimate.) After an
+// event the detector re-arms once no channel has a joint beyond its bounds (so each
+// excursion is one event, however many channels see it; a real controller would stop the
+// robot instead). The last line is "summary samples=N events=K".
 //
 //   collision_monitor ROBOT.urdf THRESHOLDS.txt RUN.csv [--params PARAMS.txt] [--gain L]
 //
@@ -26,16 +28,21 @@
 // THRESHOLDS.txt: version 1, "lower l1 .. ln", "upper u1 .. un" (N*m) and optionally
 //   "min_duration K" (static bounds); or version 2 (`version 2`, a bare scheme keyword
 //   static | time_varying | standstill, `momentum_gain L`, and the scheme's keys: see
-//   mbcd.io.control_files). A standstill file with command_tolerance also reads the log's
-//   i_target1..n columns (A): the command is command_drive_gains_i * i_target_i (N*m).
+//   mbcd.io.control_files), one channel; or version 3 (`version 3`, `channels K`, an optional
+//   `command_drive_gains`, then K blocks "channel k" + a version-2 body with its own
+//   momentum_gain). A file whose standstill channel has command_tolerance also reads the
+//   log's i_target1..n columns (A): the command is command_drive_gains_i * i_target_i (N*m).
 //   qdd for time-varying bounds is the backward difference of qd (as mbcd's causal_acceleration).
-// --gain L: momentum observer gain, 1/s, all joints (default: the file's momentum_gain, else 30).
+// --gain L: momentum observer gain, 1/s, all joints, of a one-channel file (default: the
+//   file's momentum_gain, else 30); a version-3 file takes each channel's momentum_gain.
 // '#' starts a comment in both text files. Exit code 2 with a message on bad input.
 //
 // Both files from the JSON that `mbcd identify` and `mbcd thresholds --observer momentum`
-// write (one momentum-observer channel; the command prints the --gain to use):
+// write (momentum-observer channels, e.g. --observer momentum:gain=5 --observer
+// momentum:gain=30; the command prints the line to run):
 //   mbcd export-cpp --model model.json --thresholds thr.json --out-dir DIR
 //     -> DIR/params.txt, DIR/thresholds.txt
+#include <mbcd/detection/multi.hpp>
 #include <mbcd/detection/standstill.hpp>
 #include <mbcd/detection/threshold.hpp>
 #include <mbcd/model.hpp>
@@ -45,7 +52,10 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <iterator>
+#include <limits>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -57,11 +67,17 @@ struct BadInput : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// key -> numbers of a "key v1 v2 ..." text file; lines of bare numbers go under "".
-std::multimap<std::string, std::vector<double>> read_keyed(const std::string& path) {
+// One "key v1 v2 ..." line of a text file (a line of bare numbers has the key "").
+struct Line {
+  int no;
+  std::string key;
+  std::vector<double> v;
+};
+
+std::vector<Line> read_lines(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw BadInput(path + ": cannot open");
-  std::multimap<std::string, std::vector<double>> out;
+  std::vector<Line> out;
   std::string line;
   for (int no = 1; std::getline(in, line); ++no) {
     line = line.substr(0, line.find('#'));
@@ -87,9 +103,22 @@ std::multimap<std::string, std::vector<double>> read_keyed(const std::string& pa
         throw BadInput(path + ":" + std::to_string(no) + ": '" + w + "' is not a number");
       }
     }
-    out.emplace(key, v);
+    out.push_back({no, key, v});
   }
   return out;
+}
+
+// key -> numbers of the lines [first, last) of a file.
+std::multimap<std::string, std::vector<double>> keyed(std::vector<Line>::const_iterator first,
+                                                      std::vector<Line>::const_iterator last) {
+  std::multimap<std::string, std::vector<double>> out;
+  for (; first != last; ++first) out.emplace(first->key, first->v);
+  return out;
+}
+
+std::multimap<std::string, std::vector<double>> read_keyed(const std::string& path) {
+  const auto lines = read_lines(path);
+  return keyed(lines.begin(), lines.end());
 }
 
 std::vector<double> one(const std::multimap<std::string, std::vector<double>>& m, const std::string& key,
@@ -113,14 +142,13 @@ double scalar(const Keyed& m, const std::string& key, const std::string& path) {
   return one(m, key, path, 1)[0];
 }
 
-// The detector configuration of a thresholds file (version 1 or 2), as one StandstillConfig:
-// static and time-varying bounds are a standstill detector that is never at rest.
-mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, int n) {
+// The detector configuration of one channel (a version-1 file, or a version-2 body: `keyword`
+// true, exactly one scheme keyword), as one StandstillConfig: static and time-varying bounds
+// are a standstill detector that is never at rest. `path`: the file and channel, for messages.
+mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, int n, bool keyword) {
   const auto N = static_cast<std::size_t>(n);
-  const bool v2 = f.count("version") > 0;
-  if (v2 && scalar(f, "version", path) != 2.0) throw BadInput(path + ": unknown format version; expected 'version 2'");
   const bool tv = f.count("time_varying") > 0, ss = f.count("standstill") > 0;
-  if (v2 && (tv + ss + static_cast<int>(f.count("static"))) != 1)
+  if (keyword && (tv + ss + static_cast<int>(f.count("static"))) != 1)
     throw BadInput(path + ": expected exactly one scheme keyword: static, time_varying or standstill");
   mbcd::TimeVaryingThresholdConfig motion;
   if (!tv && !ss) {
@@ -149,12 +177,73 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     c.baseline_time = scalar(f, "baseline_time", path);
     c.drift_time = scalar(f, "drift_time", path);
     c.drift_gate = scalar(f, "drift_gate", path);
-    if (f.count("command_tolerance") != f.count("command_drive_gains"))
-      throw BadInput(path + ": command_tolerance and command_drive_gains go together");
     if (f.count("command_tolerance")) c.command_tolerance = to_vector(one(f, "command_tolerance", path, N));
   }
-  c.validate();  // names the first bad field (std::invalid_argument)
+  try {
+    c.validate();
+  } catch (const std::invalid_argument& e) {
+    throw BadInput(path + ": " + e.what());  // names the first bad field
+  }
   return c;
+}
+
+// The channels of a thresholds file of any version: per channel the detector config and the
+// momentum gain (1/s; NaN: not in the file), and the drive gains of the command (N*m/A; empty:
+// no command).
+struct Channels {
+  std::vector<mbcd::StandstillConfig> configs;
+  std::vector<double> gains;
+  mbcd::Vector command_gain;
+  int version = 1;
+};
+
+Channels read_channels(const std::string& path, int n) {
+  const auto lines = read_lines(path);
+  const Keyed all = keyed(lines.begin(), lines.end());
+  Channels out;
+  out.version = all.count("version") ? static_cast<int>(one(all, "version", path, 1)[0]) : 1;
+  if (all.count("version") > 1 || (out.version != 2 && out.version != 3 && all.count("version")))
+    throw BadInput(path + ": unknown format version; expected 'version 2' or 'version 3'");
+  auto add = [&](const Keyed& f, const std::string& where) {
+    out.configs.push_back(detector_config(f, where, n, out.version >= 2));
+    out.gains.push_back(f.count("momentum_gain") ? scalar(f, "momentum_gain", where)
+                                                 : std::numeric_limits<double>::quiet_NaN());
+  };
+  bool uses_command = false;
+  if (out.version < 3) {
+    add(all, path);
+    uses_command = out.configs.back().uses_command();
+    if (all.count("command_tolerance") != all.count("command_drive_gains"))
+      throw BadInput(path + ": command_tolerance and command_drive_gains go together");
+    if (uses_command) out.command_gain = to_vector(one(all, "command_drive_gains", path, static_cast<std::size_t>(n)));
+    return out;
+  }
+  // version 3: the header, then one block per "channel k" line
+  auto it = lines.begin();
+  while (it != lines.end() && it->key != "channel") ++it;
+  const Keyed head = keyed(lines.begin(), it);
+  const int K = static_cast<int>(scalar(head, "channels", path));
+  for (int k = 1; it != lines.end(); ++k) {
+    if (it->v.size() != 1 || it->v[0] != k)
+      throw BadInput(path + ":" + std::to_string(it->no) + ": expected 'channel " + std::to_string(k) + "'");
+    auto end = std::next(it);
+    while (end != lines.end() && end->key != "channel") ++end;
+    const Keyed block = keyed(std::next(it), end);
+    const std::string where = path + " channel " + std::to_string(k);
+    if (block.count("command_drive_gains"))
+      throw BadInput(where + ": command_drive_gains belongs in the file's header (one command signal)");
+    if (!block.count("momentum_gain")) throw BadInput(where + ": no 'momentum_gain' line; expected one per channel");
+    add(block, where);
+    uses_command = uses_command || out.configs.back().uses_command();
+    it = end;
+  }
+  if (static_cast<int>(out.configs.size()) != K)
+    throw BadInput(path + ": " + std::to_string(out.configs.size()) + " channel blocks; 'channels' says " +
+                   std::to_string(K));
+  if (uses_command != (head.count("command_drive_gains") > 0))
+    throw BadInput(path + ": command_drive_gains goes with a channel's command_tolerance");
+  if (uses_command) out.command_gain = to_vector(one(head, "command_drive_gains", path, static_cast<std::size_t>(n)));
+  return out;
 }
 
 }  // namespace
@@ -206,13 +295,19 @@ int main(int argc, char** argv) {
       if (p.count("dead_band"))
         model.set_friction_sign(mbcd::FrictionSign::dead_band, one(p, "dead_band", params_path, 1)[0]);
     }
-    auto t_cfg = read_keyed(thr_path);
-    mbcd::StandstillDetector detector(detector_config(t_cfg, thr_path, n));
-    const bool use_command = detector.config().uses_command();
-    mbcd::Vector command_gain = use_command ? to_vector(one(t_cfg, "command_drive_gains", thr_path, n))
-                                            : mbcd::Vector();
-    if (!gain_given && t_cfg.count("momentum_gain")) gain = scalar(t_cfg, "momentum_gain", thr_path);
-    mbcd::MomentumObserver observer(model, {mbcd::Vector::Constant(n, gain)});
+    const Channels ch = read_channels(thr_path, n);
+    const int K = static_cast<int>(ch.configs.size());
+    if (ch.version >= 3 && gain_given)
+      throw BadInput("--gain: " + thr_path + " is a version-3 file, which gives each channel's momentum_gain");
+    mbcd::MultiDetector detector(ch.configs);
+    const bool use_command = detector.uses_command();
+    const mbcd::Vector& command_gain = ch.command_gain;
+    std::vector<std::unique_ptr<mbcd::MomentumObserver>> observers;  // one per channel (not copyable)
+    for (int c = 0; c < K; ++c) {
+      const double g = ch.version >= 3 || (!gain_given && !std::isnan(ch.gains[c])) ? ch.gains[c] : gain;
+      observers.push_back(std::make_unique<mbcd::MomentumObserver>(
+          model, mbcd::MomentumObserver::Config{mbcd::Vector::Constant(n, g)}));
+    }
 
     // ---- the log's header
     std::ifstream in(csv);
@@ -243,6 +338,7 @@ int main(int argc, char** argv) {
 
     // ---- the control loop: one observer step and one detector step per sample
     mbcd::Vector q(n), qd(n), tau(n), qdd = mbcd::Vector::Zero(n), qd_prev(n), command(use_command ? n : 0);
+    mbcd::Matrix tau_d(K, n);  // row c: channel c's estimate, N*m
     std::vector<double> row(header.size());
     double t_prev = 0.0;
     long k = 0, events = 0;
@@ -273,14 +369,15 @@ int main(int argc, char** argv) {
       const double dt = k == 0 ? 0.0 : t - t_prev;  // first call initialises (estimate 0)
       if (k > 0) qdd = (qd - qd_prev) / dt;          // causal backward difference, rad/s^2
       qd_prev = qd;
-      const mbcd::Vector& tau_d = observer.step(q, qd, tau, dt);
+      for (int c = 0; c < K; ++c) tau_d.row(c) = observers[static_cast<std::size_t>(c)]->step(q, qd, tau, dt).transpose();
       const mbcd::DetectionStatus s = use_command ? detector.step(tau_d, qd, qdd, command, t)
                                                   : detector.step(tau_d, qd, qdd, t);
       if (s == mbcd::DetectionStatus::kDetected) {
         const mbcd::DetectionEvent& e = detector.event();
         ++events;
         latched = true;
-        std::printf("event t=%.6f sample=%ld first_joint=%d joints=", e.time, k, e.first_joint + 1);
+        std::printf("event t=%.6f sample=%ld channel=%d first_joint=%d joints=", e.time, k, e.channel,
+                    e.first_joint + 1);
         bool first = true;
         for (int i = 0; i < n; ++i)
           if (e.joint_crossed_at_event(i)) {
@@ -288,7 +385,7 @@ int main(int argc, char** argv) {
             first = false;
           }
         std::printf(" tau_d=");
-        for (int i = 0; i < n; ++i) std::printf(i ? ",%.3f" : "%.3f", tau_d[i]);
+        for (int i = 0; i < n; ++i) std::printf(i ? ",%.3f" : "%.3f", tau_d(e.channel, i));
         std::printf("\n");
       } else if (latched && s != mbcd::DetectionStatus::kHeldNonFinite && !detector.any_beyond()) {
         detector.reset();  // back inside every bound: re-arm for the next excursion

@@ -70,15 +70,17 @@ def export_urdf(
 
 def export_cpp(
     model: Model,
-    thresholds: Path = typer.Option(..., "--thresholds", help="thresholds of one momentum channel (mbcd "
-                                    "thresholds): static, time-varying, friction-aware or standstill"),
+    thresholds: Path = typer.Option(..., "--thresholds", help="thresholds of momentum-observer channels (mbcd "
+                                    "thresholds): static, time-varying, friction-aware or standstill, or "
+                                    "several of them (multi)"),
     out_dir: Path = typer.Option(..., "--out-dir", help="directory for params.txt and thresholds.txt"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
     """Write the model and thresholds as the text files examples/cpp/collision_monitor reads
-    (thresholds.txt: format version 2, see mbcd.io.control_files; a loaded model's params.txt
-    holds the loaded standard parameters, its last joint's line with the payload)."""
+    (thresholds.txt: format version 2 for one channel, 3 for several fused by OR, see
+    mbcd.io.control_files; a loaded model's params.txt holds the loaded standard parameters,
+    its last joint's line with the payload)."""
     from mbcd.workflow.controller import export_controller
 
     res = export_controller(model, thresholds, out_dir, overwrite=overwrite)

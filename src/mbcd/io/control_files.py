@@ -12,7 +12,8 @@ the exact sign; or ``dead_band V``: 0 for |qd| < V, rad/s), then one line per jo
 eq. 3 values ``Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo`` (kg m^2, kg m, kg, kg m^2,
 N*m*s/rad, N*m, N*m; inertia about the joint frame origin).
 
-Threshold file, **format version 2** (:data:`THRESHOLD_FORMAT_VERSION`). n = joint count;
+Threshold file, **format version 2** for one detection channel, **version 3**
+(:data:`THRESHOLD_FORMAT_VERSION`) for several OR-fused channels (below). n = joint count;
 "n" below means n numbers, one per joint in the model's order:
 
 - ``version 2``: the format version (a file without it is version 1: static only, below).
@@ -54,10 +55,28 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
 
 A version-1 reader (lower/upper/min_duration, unknown keys ignored) reads a version-2
 ``static`` file unchanged.
+
+**Version 3**: several channels (one momentum observer each, paper section 3.4's several
+observers), fused by OR in one ``mbcd::MultiDetector`` (cpp/include/mbcd/detection/multi.hpp)::
+
+    version 3
+    channels K               the number of channels (>= 1)
+    command_drive_gains n    N*m/A, once for the file, when some standstill channel has a
+                             command_tolerance (the command K * i_target is one robot signal)
+    channel 1                starts channel 1's block: a version-2 body (scheme keyword,
+    static | ...             momentum_gain, the scheme's keys, min_duration) without
+    momentum_gain L          command_drive_gains; '# name' after the number names it
+    ...
+    channel 2
+    ...
+
+Each ``channel k`` line ends the previous block; blocks come in order 1..K. A single-channel
+export stays version 2, so a version-2 reader keeps reading it.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
@@ -67,7 +86,8 @@ from mbcd.errors import InputError
 from .atomic import write_text
 
 SIGN_KEYS = {"smooth": "sign_velocity", "exact": "sign_velocity", "dead_band": "dead_band"}
-THRESHOLD_FORMAT_VERSION = 2
+THRESHOLD_FORMAT_VERSION = 3   # several channels; one channel is written as version 2
+SINGLE_CHANNEL_VERSION = 2
 SCHEMES = ("static", "time_varying", "standstill")
 _TV_KEYS = ("lower0", "upper0", "upper_qd", "upper_qdd", "upper_reversal", "lower_qd", "lower_qdd",
             "lower_reversal")
@@ -126,30 +146,94 @@ def _scalar(name: str, v, path, *, lo: float = -math.inf, allow_inf: bool = Fals
     return x
 
 
-def _write(path, scheme: str, rows: list, min_duration: int, gain: Optional[float], comments, overwrite):
-    if int(min_duration) < 1:
-        raise InputError(f"min_duration {min_duration}; expected >= 1 sample", file=path)
-    lines = [f"# {c}" for c in comments]
-    lines += [f"version {THRESHOLD_FORMAT_VERSION}", scheme]
-    if gain is not None:
-        lines.append(f"momentum_gain {_scalar('momentum_gain', gain, path, lo=0.0)!r}")
-    for key, values in rows:
+@dataclass
+class ChannelRows:
+    """One channel of a threshold file: its ``scheme`` (:data:`SCHEMES`), the checked
+    ``(key, values)`` ``rows`` of that scheme (:func:`static_rows`, :func:`time_varying_rows`,
+    :func:`standstill_rows`), ``min_duration`` (samples), the momentum ``gain`` (1/s, or
+    None) and a ``name`` (a comment in version 3)."""
+
+    scheme: str
+    rows: list
+    min_duration: int = 1
+    gain: Optional[float] = None
+    name: str = ""
+
+    @property
+    def uses_command(self) -> bool:
+        return any(k == "command_tolerance" for k, _ in self.rows)
+
+
+def _body(path, ch: ChannelRows) -> list:
+    if ch.scheme not in SCHEMES:
+        raise InputError(f"scheme '{ch.scheme}'; expected one of {', '.join(SCHEMES)}", file=path)
+    if int(ch.min_duration) < 1:
+        raise InputError(f"min_duration {ch.min_duration}; expected >= 1 sample", file=path)
+    lines = [ch.scheme]
+    if ch.gain is not None:
+        lines.append(f"momentum_gain {_scalar('momentum_gain', ch.gain, path, lo=0.0)!r}")
+    for key, values in ch.rows:
         lines.append(f"{key} {_row(np.atleast_1d(values))}")
-    lines.append(f"min_duration {int(min_duration)}")
+    lines.append(f"min_duration {int(ch.min_duration)}")
+    return lines
+
+
+def _drive_gains(path, channels, command_drive_gains, n: int) -> list:
+    uses = any(c.uses_command for c in channels)
+    if uses != (command_drive_gains is not None):
+        raise InputError("a standstill command needs both its tolerance and the drive gains K of K * i_target",
+                         file=path)
+    return [("command_drive_gains", _vec("command_drive_gains", command_drive_gains, n, path, positive=True))] \
+        if uses else []
+
+
+def write_channel_file(path, channel: ChannelRows, *, command_drive_gains=None, comments: Sequence[str] = (),
+                       overwrite: bool = False):
+    """One channel as a version-2 file (``command_drive_gains`` (n,) N*m/A with a standstill
+    channel's command_tolerance, else None)."""
+    n = len(channel.rows[0][1])
+    body = _body(path, channel)
+    extra = [f"{k} {_row(v)}" for k, v in _drive_gains(path, [channel], command_drive_gains, n)]
+    lines = [f"# {c}" for c in comments] + [f"version {SINGLE_CHANNEL_VERSION}"] + body[:-1] + extra + body[-1:]
     return write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
+
+
+def write_multi_file(path, channels: Sequence[ChannelRows], *, command_drive_gains=None,
+                     comments: Sequence[str] = (), overwrite: bool = False):
+    """Several channels as a version-3 file (module docstring); ``command_drive_gains`` (n,)
+    N*m/A when some standstill channel watches the command, else None."""
+    if not channels:
+        raise InputError("no detection channel to write; expected at least one", file=path)
+    n = {len(c.rows[0][1]) for c in channels}
+    if len(n) != 1:
+        raise InputError(f"channels for {sorted(n)} joints; expected one joint count", file=path)
+    lines = [f"# {c}" for c in comments] + [f"version {THRESHOLD_FORMAT_VERSION}", f"channels {len(channels)}"]
+    lines += [f"{k} {_row(v)}" for k, v in _drive_gains(path, channels, command_drive_gains, n.pop())]
+    for k, c in enumerate(channels, start=1):
+        lines.append(f"channel {k}" + (f"  # {c.name}" if c.name else ""))
+        lines += _body(path, c)
+    return write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
+
+
+def static_rows(path, lower, upper) -> list:
+    """The checked rows of ``static`` bounds ``lower`` < ``upper`` ((n,) N*m)."""
+    lo, up = np.asarray(lower, float).reshape(-1), np.asarray(upper, float).reshape(-1)
+    if lo.shape != up.shape or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(up)) and np.all(lo < up)):
+        raise InputError("expected finite per-joint bounds with lower < upper", file=path)
+    return [("lower", lo), ("upper", up)]
 
 
 def write_threshold_file(path, lower, upper, min_duration: int = 1, *, gain: Optional[float] = None,
                          comments: Sequence[str] = (), overwrite: bool = False):
     """Write static bounds ``lower`` < ``upper`` ((n,) N*m) and ``min_duration`` to ``path``
     (``static`` scheme; ``gain``: the momentum observer gain, 1/s)."""
-    lo, up = np.asarray(lower, float).reshape(-1), np.asarray(upper, float).reshape(-1)
-    if lo.shape != up.shape or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(up)) and np.all(lo < up)):
-        raise InputError("expected finite per-joint bounds with lower < upper", file=path)
-    return _write(path, "static", [("lower", lo), ("upper", up)], min_duration, gain, comments, overwrite)
+    return write_channel_file(path, ChannelRows("static", static_rows(path, lower, upper), min_duration, gain),
+                              comments=comments, overwrite=overwrite)
 
 
-def _tv_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity) -> list:
+def time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity) -> list:
+    """The checked rows of a ``time_varying`` config: ``lower0``/``upper0`` (n,) N*m,
+    ``upper_coef`` / ``lower_coef`` (3, n) rows qd, qdd, reversal (>= 0), ``reversal_velocity`` rad/s."""
     up0 = _vec("upper0", upper0, None, path)
     n = up0.size
     lo0 = _vec("lower0", lower0, n, path)
@@ -170,21 +254,19 @@ def _tv_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity) ->
 def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float,
                             min_duration: int = 1, gain: Optional[float] = None, comments: Sequence[str] = (),
                             overwrite: bool = False):
-    """Write a ``time_varying`` config: ``lower0``/``upper0`` (n,) N*m, ``upper_coef`` /
-    ``lower_coef`` (3, n) rows qd, qdd, reversal (>= 0), ``reversal_velocity`` rad/s."""
-    rows = _tv_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
-    return _write(path, "time_varying", rows, min_duration, gain, comments, overwrite)
+    """Write a ``time_varying`` config (:func:`time_varying_rows`)."""
+    rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
+    return write_channel_file(path, ChannelRows("time_varying", rows, min_duration, gain), comments=comments,
+                              overwrite=overwrite)
 
 
-def write_standstill_file(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float,
-                          rest_bound, rest_velocity: float, settle_time: float, startup_time: float,
-                          baseline_time: float, drift_time: float, drift_gate: float,
-                          command_tolerance=None, command_drive_gains=None, min_duration: int = 1,
-                          gain: Optional[float] = None, comments: Sequence[str] = (), overwrite: bool = False):
-    """Write a ``standstill`` config (module docstring): the motion config as
-    :func:`write_time_varying_file`, then the rest band and its timing. ``command_tolerance``
-    (n,) N*m with ``command_drive_gains`` (n,) N*m/A, or both None (no command)."""
-    rows = _tv_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
+def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
+                    rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
+                    drift_time: float, drift_gate: float, command_tolerance=None) -> list:
+    """The checked rows of a ``standstill`` config (module docstring): the motion config as
+    :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
+    N*m or None (no command)."""
+    rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
              ("rest_velocity", _scalar("rest_velocity", rest_velocity, path)),
@@ -193,22 +275,30 @@ def write_standstill_file(path, lower0, upper0, upper_coef, lower_coef, *, rever
              ("baseline_time", _scalar("baseline_time", baseline_time, path, lo=0.0)),
              ("drift_time", _scalar("drift_time", drift_time, path, lo=0.0, allow_inf=True)),
              ("drift_gate", _scalar("drift_gate", drift_gate, path, lo=0.0))]
-    if (command_tolerance is None) != (command_drive_gains is None):
-        raise InputError("a standstill command needs both its tolerance and the drive gains K of K * i_target",
-                         file=path)
     if command_tolerance is not None:
-        rows += [("command_tolerance", _vec("command_tolerance", command_tolerance, n, path, positive=True)),
-                 ("command_drive_gains", _vec("command_drive_gains", command_drive_gains, n, path, positive=True))]
-    return _write(path, "standstill", rows, min_duration, gain, comments, overwrite)
+        rows.append(("command_tolerance", _vec("command_tolerance", command_tolerance, n, path, positive=True)))
+    return rows
 
 
-def read_keyed_file(path) -> dict:
-    """The ``KEY v1 v2 ...`` lines of a control file as {key: [floats]} (a bare key: []), and
-    the bare-number lines under ``""`` (concatenated). For tests and tools; a key given twice
-    is refused."""
+def write_standstill_file(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float,
+                          rest_bound, rest_velocity: float, settle_time: float, startup_time: float,
+                          baseline_time: float, drift_time: float, drift_gate: float,
+                          command_tolerance=None, command_drive_gains=None, min_duration: int = 1,
+                          gain: Optional[float] = None, comments: Sequence[str] = (), overwrite: bool = False):
+    """Write a ``standstill`` config (:func:`standstill_rows`). ``command_tolerance`` (n,) N*m
+    with ``command_drive_gains`` (n,) N*m/A, or both None (no command)."""
+    rows = standstill_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity=reversal_velocity,
+                           rest_bound=rest_bound, rest_velocity=rest_velocity, settle_time=settle_time,
+                           startup_time=startup_time, baseline_time=baseline_time, drift_time=drift_time,
+                           drift_gate=drift_gate, command_tolerance=command_tolerance)
+    return write_channel_file(path, ChannelRows("standstill", rows, min_duration, gain),
+                              command_drive_gains=command_drive_gains, comments=comments, overwrite=overwrite)
+
+
+def _keyed_lines(path):
+    """(line number, key, numbers) of each non-blank line of a control file (a bare-number line: key "")."""
     from pathlib import Path
 
-    out: dict = {}
     for no, line in enumerate(Path(path).read_text().splitlines(), start=1):
         words = line.split("#", 1)[0].split()
         if not words:
@@ -222,7 +312,33 @@ def read_keyed_file(path) -> dict:
             nums = [float(w) for w in vals]
         except ValueError:
             raise InputError(f"'{line.strip()}' has a word that is not a number", file=path, row=no) from None
+        yield no, key, nums
+
+
+def _keyed(lines, path) -> dict:
+    out: dict = {}
+    for no, key, nums in lines:
         if key and key in out:
             raise InputError(f"'{key}' is given twice; expected each key once", file=path, row=no)
         out.setdefault(key, []).extend(nums)
     return out
+
+
+def read_keyed_file(path) -> dict:
+    """The ``KEY v1 v2 ...`` lines of a control file as {key: [floats]} (a bare key: []), and
+    the bare-number lines under ``""`` (concatenated). For tests and tools; a key given twice
+    is refused."""
+    return _keyed(_keyed_lines(path), path)
+
+
+def read_channel_file(path) -> tuple:
+    """A threshold file of any version as ``(header, channels)``: the keys before the first
+    ``channel`` line, and one {key: [floats]} per channel (version 1 and 2: the whole file is
+    the one channel and the header is {})."""
+    lines = list(_keyed_lines(path))
+    starts = [i for i, (_, key, _) in enumerate(lines) if key == "channel"]
+    if not starts:
+        return {}, [_keyed(lines, path)]
+    header = _keyed(lines[:starts[0]], path)
+    blocks = [_keyed(lines[a + 1:b], path) for a, b in zip(starts, starts[1:] + [len(lines)])]
+    return header, blocks

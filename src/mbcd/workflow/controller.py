@@ -1,10 +1,13 @@
 """The identified model and thresholds as the text files of the C++ control-loop example
 (``examples/cpp/collision_monitor``; formats in :mod:`mbcd.io.control_files`).
 
-The example runs one momentum observer (eq. 25, one gain for all joints) on the raw
-estimate, with the linear friction of eq. 1. :func:`controller_export` refuses anything else
-with one line naming what is unsupported: another observer, several channels, a pre-filter
-(band-pass), per-joint gains, a nonlinear (Stribeck) friction model.
+The example runs one momentum observer (eq. 25, one gain for all joints) per detection
+channel on its raw estimate, with the linear friction of eq. 1, and fuses the channels by OR
+in one ``mbcd::MultiDetector`` (any mix of static, time-varying / friction-aware and
+standstill-aware channels). One channel is written as a version-2 file, several as version 3.
+:func:`controller_export` refuses anything else with one line naming what is unsupported:
+another observer, a pre-filter (band-pass), per-joint gains, a nonlinear (Stribeck) friction
+model.
 """
 from __future__ import annotations
 
@@ -19,57 +22,83 @@ from ..errors import InputError
 
 @dataclass
 class ControllerExport:
-    """What to write: the model and thresholds (checked), the momentum ``gain`` (1/s), the
-    thresholds' ``scheme`` (static | time_varying | standstill) and, for a standstill config
-    that watches the command, the drive gains K of K * i_target (N*m/A)."""
+    """What to write: the model and thresholds (checked), per channel (``names``) the
+    momentum ``gains`` (1/s) and ``schemes`` (static | time_varying | standstill) and, when
+    a standstill channel watches the command, the drive gains K of K * i_target (N*m/A).
+    ``gain`` / ``scheme``: the one channel's (several channels: the list, and ``multi``)."""
 
     model: object
     thresholds: object
-    gain: float
-    scheme: str
+    gains: list
+    schemes: list
+    names: list
     command_drive_gains: Optional[np.ndarray]
-    friction_aware: bool
+
+    @property
+    def multi(self) -> bool:
+        from ..detection.multi import MultiThresholds
+
+        return isinstance(self.thresholds, MultiThresholds)
+
+    @property
+    def gain(self):
+        return self.gains if self.multi else self.gains[0]
+
+    @property
+    def scheme(self) -> str:
+        return "multi" if self.multi else self.schemes[0]
+
+
+def _channel_gain(im, thr, name: str, multi: bool, thresholds_file) -> float:
+    """The momentum gain (1/s) of one channel, after the checks the C++ example needs."""
+    where = f"channel '{name}': " if multi else ""
+    try:
+        thr.check_compatible(robot=im.robot_name, parameters_hash=im.arm_parameters_hash(),  # a payload may differ
+                             n_joints=im.n_joints, observer_kind="momentum", file=thresholds_file)
+    except InputError as e:
+        if not multi:
+            raise
+        msg = str(e)
+        if e.file and msg.startswith(e.file + ": "):
+            msg = msg[len(e.file) + 2:]
+        raise InputError(f"{where}{msg}", file=thresholds_file) from None
+    if thr.filter:
+        raise InputError(f"{where}a {thr.filter.get('kind', 'pre-')} filter of the estimate ({thr.filter}); the C++ "
+                         "example runs the bounds on the raw momentum estimate, expected thresholds without "
+                         "--band-pass", file=thresholds_file)
+    gain = np.asarray((thr.observer or {}).get("tuning", {}).get("gain", 50.0), float).reshape(-1)
+    if gain.size > 1 and not np.all(gain == gain[0]):
+        raise InputError(f"{where}per-joint gains {gain.tolist()}; the C++ example takes one gain for all joints",
+                         file=thresholds_file)
+    return float(gain[0])
 
 
 def controller_export(im, thr, *, model_file=None, thresholds_file=None) -> ControllerExport:
-    from ..detection.multi import MultiThresholds
+    from ..detection.multi import MultiThresholds, channels_of
+    from .schemes import _standstill_gains
 
-    if isinstance(thr, MultiThresholds):
-        raise InputError(f"{len(thr.channels)} detection channels ({', '.join(thr.names)}); the C++ example runs one "
-                         "observer channel, expected thresholds of one momentum channel", file=thresholds_file)
-    thr.check_compatible(robot=im.robot_name, parameters_hash=im.arm_parameters_hash(),  # a payload may differ
-                         n_joints=im.n_joints, observer_kind="momentum", file=thresholds_file)
-    if thr.filter:
-        raise InputError(f"a {thr.filter.get('kind', 'pre-')} filter of the estimate ({thr.filter}); the C++ example "
-                         "runs the bounds on the raw momentum estimate, expected thresholds without --band-pass",
-                         file=thresholds_file)
+    multi = isinstance(thr, MultiThresholds)
+    chans = channels_of(thr)
+    names = list(thr.names) if multi else [(thr.observer or {}).get("kind", "tau_d")]
+    gains = [_channel_gain(im, c, name, multi, thresholds_file) for name, c in zip(names, chans)]
     if im.nonlinear_friction is not None:
         raise InputError("the model has nonlinear (Stribeck) friction, which the C++ example's parameter file "
                          "cannot carry; expected a model with the linear friction of eq. 1", file=model_file)
-    gain = np.asarray((thr.observer or {}).get("tuning", {}).get("gain", 50.0), float).reshape(-1)
-    if gain.size > 1 and not np.all(gain == gain[0]):
-        raise InputError(f"per-joint gains {gain.tolist()}; the C++ example takes one --gain for all joints",
-                         file=thresholds_file)
     K = None
-    if thr.type == "standstill" and thr.uses_command:
-        k = ((thr.fit_info or {}).get("command_signal") or {}).get("drive_gains")
-        k = k if k is not None else im.drive_gains
-        if k is None:
+    if any(c.type == "standstill" and c.uses_command for c in chans):
+        K = _standstill_gains(chans, im)  # the K the fit used (fit_info), else the model's
+        if K is None:
             raise InputError("the standstill thresholds watch the command K * i_target, and neither they nor the "
                              "model record the drive gains K; expected a model identified with --drive-gains",
                              file=thresholds_file)
-        K = np.asarray(k, float)
-    fa = thr.type == "time_varying" and (thr.fit_info or {}).get("scheme") == "friction_aware"
-    return ControllerExport(im, thr, float(gain[0]), thr.type, K, fa)
+    return ControllerExport(im, thr, gains, [c.type for c in chans], names, K)
 
 
 def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path, *, comments=(),
                            overwrite: bool = False) -> None:
     """Write thresholds.txt, then params.txt (:mod:`mbcd.io.control_files`) for ``ex`` (the
     thresholds first: their checks are the ones that can still refuse)."""
-    from ..io.control_files import write_parameter_file
-
-    from ..io.control_files import payload_comment
+    from ..io.control_files import payload_comment, write_parameter_file
 
     _write_thresholds(ex, thresholds, comments, overwrite)
     im = ex.model
@@ -78,28 +107,45 @@ def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path,
                          sign_velocity=im.friction_sign_velocity, comments=[*comments, *note], overwrite=overwrite)
 
 
-def _write_thresholds(ex: ControllerExport, thresholds: Path, comments, overwrite: bool) -> None:
-    from ..io.control_files import write_standstill_file, write_threshold_file, write_time_varying_file
+def _channel_rows(thr, gain: float, name: str, path):
+    """(ChannelRows, a comment naming the scheme) of one channel."""
+    from ..io.control_files import ChannelRows, standstill_rows, static_rows, time_varying_rows
 
-    thr = ex.thresholds
-    note = [*comments, f"momentum observer, gain {ex.gain:g} 1/s: run with --gain {ex.gain:g}"]
-    common = dict(min_duration=thr.min_duration, gain=ex.gain, overwrite=overwrite)
     if thr.type == "static":
-        write_threshold_file(thresholds, thr.lower, thr.upper, comments=note, **common)
+        rows, kind = static_rows(path, thr.lower, thr.upper), "static bounds"
+    else:
+        m = thr.motion if thr.type == "standstill" else thr
+        tv = (path, m.lower0, m.upper0, m.upper_coef, m.lower_coef)
+        if thr.type == "time_varying":
+            fa = (thr.fit_info or {}).get("scheme") == "friction_aware"
+            kind = "friction-aware bounds (band of the moving samples + fc at rest)" if fa else \
+                "time-varying bounds (LP fit)"
+            rows = time_varying_rows(*tv, m.reversal_velocity)
+        else:
+            kind = "standstill-aware bounds (motion config + rest band)"
+            rows = standstill_rows(*tv, reversal_velocity=m.reversal_velocity, rest_bound=thr.rest_bound,
+                                   rest_velocity=thr.rest_velocity, settle_time=thr.settle_time,
+                                   startup_time=thr.startup_time, baseline_time=thr.baseline_time,
+                                   drift_time=thr.drift_time, drift_gate=thr.drift_gate,
+                                   command_tolerance=thr.command_tolerance)
+    return ChannelRows(thr.type, rows, thr.min_duration, gain, name), kind
+
+
+def _write_thresholds(ex: ControllerExport, thresholds: Path, comments, overwrite: bool) -> None:
+    from ..detection.multi import channels_of
+    from ..io.control_files import write_channel_file, write_multi_file
+
+    built = [_channel_rows(c, g, name, thresholds)
+             for c, g, name in zip(channels_of(ex.thresholds), ex.gains, ex.names)]
+    K = ex.command_drive_gains
+    if not ex.multi:
+        (ch, kind), = built
+        note = [*comments, f"momentum observer, gain {ch.gain:g} 1/s: run with --gain {ch.gain:g}", kind]
+        write_channel_file(thresholds, ch, command_drive_gains=K, comments=note, overwrite=overwrite)
         return
-    m = thr.motion if thr.type == "standstill" else thr
-    tv = (m.lower0, m.upper0, m.upper_coef, m.lower_coef)
-    if thr.type == "time_varying":
-        kind = "friction-aware bounds (band of the moving samples + fc at rest)" if ex.friction_aware else \
-            "time-varying bounds (LP fit)"
-        write_time_varying_file(thresholds, *tv, reversal_velocity=m.reversal_velocity, comments=[*note, kind],
-                                **common)
-        return
-    write_standstill_file(thresholds, *tv, reversal_velocity=m.reversal_velocity, rest_bound=thr.rest_bound,
-                          rest_velocity=thr.rest_velocity, settle_time=thr.settle_time, startup_time=thr.startup_time,
-                          baseline_time=thr.baseline_time, drift_time=thr.drift_time, drift_gate=thr.drift_gate,
-                          command_tolerance=thr.command_tolerance, command_drive_gains=ex.command_drive_gains,
-                          comments=[*note, "standstill-aware bounds (motion config + rest band)"], **common)
+    note = [*comments, f"{len(built)} channels fused by OR, one momentum observer each (its momentum_gain)"]
+    note += [f"channel {k}: {ch.name}, gain {ch.gain:g} 1/s, {kind}" for k, (ch, kind) in enumerate(built, start=1)]
+    write_multi_file(thresholds, [ch for ch, _ in built], command_drive_gains=K, comments=note, overwrite=overwrite)
 
 
 @dataclass
@@ -113,8 +159,12 @@ class ControllerFiles:
     command: str
 
     def summary(self) -> dict:
-        return {"params": str(self.params), "thresholds": str(self.thresholds), "gain": self.export.gain,
-                "scheme": self.export.scheme, "command": self.command}
+        out = {"params": str(self.params), "thresholds": str(self.thresholds), "gain": self.export.gain,
+               "scheme": self.export.scheme, "command": self.command}
+        if self.export.multi:
+            out["channels"] = [{"name": n, "gain": g, "scheme": s}
+                               for n, g, s in zip(self.export.names, self.export.gains, self.export.schemes)]
+        return out
 
 
 def export_controller(model: Path, thresholds: Path, out_dir: Path, *, overwrite: bool = False) -> ControllerFiles:
@@ -131,6 +181,7 @@ def export_controller(model: Path, thresholds: Path, out_dir: Path, *, overwrite
     ex = controller_export(im, load_thresholds(thresholds), model_file=model, thresholds_file=thresholds)
     write_controller_files(ex, params, thr_txt, comments=[f"from {model.name} and {thresholds.name} "
                                                           "(mbcd export-cpp)"], overwrite=overwrite)
-    command = (f"collision_monitor {im.robot_source or im.robot_name + '.urdf'} {thr_txt} RUN.csv "
-               f"--params {params} --gain {ex.gain:g}")
+    command = f"collision_monitor {im.robot_source or im.robot_name + '.urdf'} {thr_txt} RUN.csv --params {params}"
+    if not ex.multi:  # several channels: each channel's momentum_gain in the file
+        command += f" --gain {ex.gain:g}"
     return ControllerFiles(params, thr_txt, ex, command)

@@ -11,11 +11,13 @@ node (README "ROS 2"). Per sample:
    :func:`mbcd.detection.causal_acceleration`);
 2. each channel's C++ observer ``step(q, qd, tau, dt)`` (the observers stored in THR.json),
    its pre-filter (C++ biquad) when the channel has one;
-3. each channel's C++ detector ``step`` (static, time-varying, or standstill-aware with the
-   command K * target current);
-4. an event when a channel fires; the channel re-arms (detector reset) at its first later
-   sample with no joint beyond its bounds, as ``mbcd detect --rearm`` does, so the first
-   event of a recording is the one ``mbcd detect`` reports, at the same sample.
+3. one ``step`` of the C++ fused detector (``mbcd._core.MultiDetector``, the one ``mbcd
+   detect`` runs for a batch) over every channel's estimate, for any mix of static,
+   time-varying and standstill-aware channels (with the command K * target current);
+4. an event when the fused detector fires (``channel``: the channel that fired first); it
+   re-arms (reset) at its first later sample where no channel has a joint beyond its bounds,
+   as ``mbcd detect --rearm`` does: the events of a recording are those ``mbcd detect
+   --rearm`` reports, at the same samples, one per excursion however many channels saw it.
 
 Dropped samples: a time step of more than 1.5 nominal periods counts the missing samples as
 dropped. qdd is never differentiated across a gap (the last value is held); the observers
@@ -57,32 +59,17 @@ class MonitorEvent:
 
 
 class _Channel:
-    """One observer + optional pre-filter + C++ detector of a thresholds channel."""
+    """One observer + optional pre-filter of a thresholds channel (its bounds run in the
+    Monitor's fused detector)."""
 
     def __init__(self, name, thr, observer, filt):
         self.name, self.thr, self.obs, self.filt = name, thr, observer, filt
-        self.kind = thr.type
-        self.det = thr.detector()
-        self.waiting = False  # after an event: until no joint is beyond its bounds
         self.x = None
 
     def reset(self) -> None:
         self.obs.reset()
-        self.det.reset()
         if self.filt is not None:
             self.filt.reset()
-        self.waiting = False
-
-    def bounds(self):
-        """(lower, upper) N*m at the last sample."""
-        if self.kind == "static":
-            return self.det.lower, self.det.upper
-        return self.det.lower, self.det.upper
-
-    def beyond(self) -> bool:
-        lo, up = self.bounds()
-        x = self.x
-        return bool(np.any(x > up) or np.any(x < lo))
 
 
 @dataclass
@@ -101,6 +88,7 @@ class Monitor:
     the nominal sample rate (gaps, pre-filters)."""
 
     def __init__(self, thresholds, model, *, rate: float = 500.0, restart_gap: float = 0.1):
+        from .. import _core
         from ..detection.bandpass import make_filter
         from ..detection.multi import MultiThresholds, channels_of
         from .channels import make_channel_observer
@@ -124,8 +112,11 @@ class Monitor:
             obs = make_channel_observer(c.observer["kind"], robot, dict(c.observer.get("tuning") or {}), name)
             filt = make_filter(c.filter, self.rate, self.n) if c.filter else None
             self.channels.append(_Channel(name, c, obs, filt))
+        self.det = _core.MultiDetector([c.channel() for c in chans])  # the C++ fused detector
+        self.waiting = False  # after an event: until no channel has a joint beyond its bounds
+        self._X = np.zeros((len(chans), self.n))
         self.K = None if model.drive_gains is None else np.asarray(model.drive_gains, float)
-        self.uses_command = any(getattr(c, "uses_command", False) for c in chans)
+        self.uses_command = self.det.uses_command
         self.K_command = _standstill_gains(chans, model) if self.uses_command else None
         self.stats = MonitorStats()
         self.events: list[MonitorEvent] = []
@@ -173,6 +164,8 @@ class Monitor:
                     st.restarts += 1
                     for c in self.channels:
                         c.reset()
+                    self.det.reset()
+                    self.waiting = False
                     dt, qdd = 0.0, np.zeros(self.n)
             else:
                 qdd = (qd - self._qd) / dt
@@ -180,47 +173,44 @@ class Monitor:
         q = np.asarray(s.q, float)
         tau = self.torque(s)
         cmd = self.command(s)
-        out = []
         for i, c in enumerate(self.channels):
             x = c.obs.step(q, qd, tau, dt)
             if c.filt is not None:
                 x = c.filt.step(x)
             c.x = x
-            if c.kind == "static":
-                status = c.det.step(x, t)
-            elif c.kind == "standstill":
-                status = c.det.step(x, qd, qdd, t, cmd)
-            else:
-                status = c.det.step(x, qd, qdd, t)
-            name = status.name
-            if c.waiting:
-                if name != "HELD_NON_FINITE" and not c.beyond():
-                    c.det.reset()
-                    c.waiting = False
-            elif name == "DETECTED":
-                out.append(self._event(c, i, k))
-                c.waiting = True
+            self._X[i] = x
+        name = self.det.step(self._X, qd, qdd, t, cmd).name
+        out = []
+        if self.waiting:
+            if name != "HELD_NON_FINITE" and not self.det.any_beyond:
+                self.det.reset()
+                self.waiting = False
+        elif name == "DETECTED":
+            out.append(self._event(k))
+            self.waiting = True
         st.samples += 1
         if out:
             st.events += len(out)
             self.events.extend(out)
         return out
 
-    def _event(self, c: _Channel, i: int, k: int) -> MonitorEvent:
+    def _event(self, k: int) -> MonitorEvent:
         from ..detection.detector import Event
 
-        e = Event.from_core(c.det.event).to_dict()
-        return MonitorEvent(time=e["time"], sample=k, channel=i, channel_name=c.name, joints=e["joints"],
-                            sign=e["sign"], magnitude=e["magnitude"], bound=e["bound"])
+        core = self.det.event
+        e = Event.from_core(core).to_dict()
+        i = int(core["channel"])
+        return MonitorEvent(time=e["time"], sample=k, channel=i, channel_name=self.channels[i].name,
+                            joints=e["joints"], sign=e["sign"], magnitude=e["magnitude"], bound=e["bound"])
 
     # ------------------------------------------------------------------ views
     def view(self) -> list:
         """Per channel (name, tau_d (n,), lower (n,), upper (n,)) at the last sample, N*m."""
         out = []
-        for c in self.channels:
+        for k, c in enumerate(self.channels):
             if c.x is None:
                 continue
-            lo, up = c.bounds()
+            lo, up = self.det.channel_bounds(k)
             out.append((c.name, np.asarray(c.x), np.asarray(lo), np.asarray(up)))
         return out
 
