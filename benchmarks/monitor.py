@@ -3,7 +3,15 @@ on its own loopback address with a push, `mbcd monitor --rtde` reads it through 
 monitor's drops, p50/p99 latency (sample read -> detector decision), detection delay after the
 push onset, and the CPU use of both processes are reported.
 
-    python benchmarks/monitor.py [--minutes 10] [--json FILE]
+    python benchmarks/monitor.py [--minutes 10] [--json FILE] [--rt-priority N] [--catch-up-gap G]
+
+Drop causes (`mbcd serve --timing` and `mbcd monitor --timing`, joined on the shared monotonic
+clock by mbcd.io.rtde_stream.drop_causes): a dropped sample the server sent (nearly) back to back
+with the next one (server_burst), one that fell in a stall of the monitor's poll loop
+(client_stall), and one ur_rtde's receive thread folded into the next package (receiver); plus
+the server's late sends and the GC pauses of both processes. --rt-priority N (default 10; 0: the
+normal scheduler) runs both processes under SCHED_FIFO (`--rt-priority`), which needs root or an
+rtprio limit. The 1-minute load average is sampled every 5 s during the run.
 
 Thresholds: fitted with `mbcd thresholds` on two simulated 8 s collision-free holds (no tau
 columns: tau = K i as live) with a model holding the virtual robot's truth.
@@ -21,6 +29,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
+
+from mbcd.io.rtde_stream import drop_causes, read_timing
 
 CLI = [sys.executable, "-c", "from mbcd.cli import main; main()"]
 HOST = "127.0.0.91"
@@ -57,7 +69,12 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--push", type=float, default=8.0, help="push onset, s")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--rt-priority", type=int, default=10, help="SCHED_FIFO priority of both processes (0: normal)")
+    ap.add_argument("--catch-up-gap", type=float, default=0.25, help="mbcd serve --catch-up-gap (periods)")
+    ap.add_argument("--no-gc-freeze", action="store_true", help="run both processes without gc.freeze")
     a = ap.parse_args()
+    rt = [] if a.rt_priority <= 0 else ["--rt-priority", str(a.rt_priority)]
+    gcf = ["--no-gc-freeze"] if a.no_gc_freeze else []
     dur = 60.0 * a.minutes
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
@@ -65,23 +82,43 @@ def main() -> None:
         load0 = os.getloadavg()
         srv = subprocess.Popen([*CLI, "serve", "--preset", "hold", "--duration", f"{dur:g}", "--rate", "500",
                                 "--collision", f"push:t={a.push:g},link=forearm_link,force=80", "--host", HOST,
-                                "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                "--json", "--timing", str(d / "served.npz"), "--catch-up-gap", f"{a.catch_up_gap:g}",
+                                *rt, *gcf], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         t0 = time.monotonic()
-        mon = subprocess.run([*CLI, "monitor", "--thresholds", str(thr), "--rtde", HOST, "--duration",
-                              f"{dur - 0.1:g}", "--reconnect", "2", "--json"], capture_output=True, text=True)
+        mon = subprocess.Popen([*CLI, "monitor", "--thresholds", str(thr), "--rtde", HOST, "--duration",
+                                f"{dur - 0.1:g}", "--reconnect", "2", "--json", "--timing", str(d / "monitor.npz"),
+                                *rt, *gcf], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        loads = []
+        while mon.poll() is None:  # the machine's load while both run
+            loads.append(os.getloadavg()[0])
+            time.sleep(5.0)
+        m_out, m_err = mon.communicate()
         s_out, s_err = srv.communicate(timeout=120)
         wall = time.monotonic() - t0
         ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    lines = [json.loads(x) for x in mon.stdout.splitlines() if x.startswith("{")]
+        if mon.returncode or srv.returncode:
+            sys.exit(f"monitor exit {mon.returncode}: {m_err[-2000:]}\nserve exit {srv.returncode}: {s_err[-2000:]}")
+        st, ct = read_timing(d / "served.npz"), read_timing(d / "monitor.npz")
+    lines = [json.loads(x) for x in m_out.splitlines() if x.startswith("{")]
     events, summary = lines[:-1], lines[-1]
     served = json.loads(s_out)
+    causes = drop_causes(st, ct, 500.0)
+    stall = 1e3 * (ct["stall_to"] - ct["stall_from"])
     first = next((e for e in events if e["time"] >= a.push), None)
-    res = {"minutes": a.minutes, "rate_hz": 500.0, "monitor": summary, "served": served,
+    res = {"minutes": a.minutes, "rate_hz": 500.0, "rt_priority": a.rt_priority or None,
+           "catch_up_gap_periods": a.catch_up_gap, "gc_freeze": not a.no_gc_freeze, "monitor": summary,
+           "served": served, "drop_causes": causes,
+           "monitor_poll_stalls": {"over_1ms": int(np.sum(stall > 1.0)), "over_2ms": int(np.sum(stall > 2.0)),
+                                   "max_ms": float(stall.max()) if stall.size else 0.0},
+           "monitor_gc": {"collections": int(ct["gc_duration"].size), "gen2": int(np.sum(ct["gc_generation"] == 2)),
+                          "max_ms": 1e3 * float(ct["gc_duration"].max()) if ct["gc_duration"].size else 0.0},
            "detection_delay_ms": None if first is None else 1e3 * (first["time"] - a.push),
            "events": len(events), "false_alarms_before_push": sum(e["time"] < a.push for e in events),
            "cpu_s_both_processes_incl_setup": _cpu(ru), "wall_s": wall,
            "cpu_percent_of_one_core": 100.0 * _cpu(ru) / wall,
            "load_average_before": load0, "load_average_after": os.getloadavg(),
+           "load_1min_during": {"mean": float(np.mean(loads)) if loads else None,
+                                "max": float(np.max(loads)) if loads else None},
            "machine": f"{platform.machine()} {platform.system()}, {os.cpu_count()} cores"}
     print(json.dumps(res, indent=2))
     if a.json:

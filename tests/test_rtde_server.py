@@ -1,7 +1,8 @@
 """The virtual robot's RTDE server (issue 15): the v2 handshake, recipes, data packages in each
 variable's type, the controller's answers to unknown variables and protocol errors, a client
 that disconnects. A raw-socket client in the test process talks to a server thread on its own
-loopback address (127.0.0.0/8 is all loopback)."""
+loopback address (127.0.0.0/8 is all loopback). Catch-up after a stall is spaced; drop causes
+are classified; a short served session read by ur_rtde accounts for every dropped sample."""
 from __future__ import annotations
 
 import socket
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
+from test_monitor import d  # noqa: E402,F401 - the thresholds fixture (fitted on simulated holds)
 
 HOST = "127.0.0.61"
 
@@ -21,8 +23,8 @@ def _pkg(ptype, payload=b""):
 
 
 class Client:
-    def __init__(self, port):
-        self.s = socket.create_connection((HOST, port), timeout=5)
+    def __init__(self, port, host=HOST):
+        self.s = socket.create_connection((host, port), timeout=5)
 
     def send(self, ptype, payload=b""):
         self.s.sendall(_pkg(ptype, payload))
@@ -148,3 +150,124 @@ def test_serve_refuses_a_non_loopback_host():
     assert check_loopback("127.0.0.23") == "127.0.0.23"
     with pytest.raises(InputError, match="loopback"):
         check_loopback("192.0.2.1")
+
+
+def _served(duration, host, **kw):
+    from mbcd.robots import ur10e
+    from mbcd.sim import VirtualRobot
+    from mbcd.sim.rtde_server import RtdeServer, ServedRun
+
+    vr = VirtualRobot(ur10e())
+    traj = vr.preset("hold", duration, np.random.default_rng(0))
+    run = ServedRun(vr.stepper().reset(traj, duration, rate=500.0, seed=0), keep=False)
+    return RtdeServer(run, 500.0, host=host, port=0, **kw)
+
+
+@pytest.mark.parametrize("gap", [0.25, 0.0])
+def test_catch_up_after_a_stall_is_spaced_so_a_latest_only_client_sees_every_sample(gap):
+    """The serving thread is held up 20 ms after sample 50 (on_sample sleeps, as when the OS
+    schedules it out): the 10 samples that fell due are sent min_gap periods apart (0.5 ms at
+    500 Hz) until the schedule is met, not back to back as with min_gap 0; a raw client still
+    receives every sample once, in order."""
+    import time
+
+    period, stall = 1 / 500.0, 0.020
+    srv = _served(0.4, "127.0.0.63", min_gap=gap)
+    srv.on_sample = lambda f: time.sleep(stall) if abs(f.t - 50 * period) < 1e-9 else None
+    out = {}
+    th = threading.Thread(target=lambda: out.update(srv.serve(wait=60)), daemon=True)
+    th.start()
+    c = Client(srv.port, srv.host)
+    c.send("V", struct.pack(">H", 2))
+    assert c.recv_type("V") == b"\x01"
+    c.send("O", struct.pack(">d", 500.0) + b"timestamp")
+    assert c.recv_type("O")[0] == 1
+    c.send("S")
+    assert c.recv_type("S") == b"\x01"
+    ts = []
+    while len(ts) < 200:
+        ts.append(struct.unpack(">Bd", c.recv_type("U"))[1])
+    c.close()
+    th.join(10)
+    np.testing.assert_allclose(np.diff(ts), period, rtol=1e-9)  # every sample, once, in order
+    tm = srv.timing()
+    assert tm["t"].size == out["samples"] == 200 and tm["sent"].size == tm["due"].size == 200
+    np.testing.assert_allclose(tm["t"], np.arange(200) * period, atol=1e-12)
+    d = np.diff(tm["sent"])
+    behind = np.nonzero(tm["sent"] - tm["due"] > 0.5 * period)[0]
+    assert set(range(51, 59)) <= set(behind.tolist())  # the samples that fell due during the stall
+    assert d[50] >= stall  # the stall itself
+    if gap > 0:
+        assert d.min() >= gap * period - 1e-6  # never two sends closer than the gap
+        # catching up gains (1 - gap) periods per send: (20 ms - 2 ms) / 1.5 ms = 12 sends
+        assert out["catch_up_sends"] >= 10 and out["min_send_gap_ms"] >= 0.5 - 1e-3
+        assert np.sum(d[51:63] < 0.9 * period) >= 8  # ... faster than the schedule until caught up
+    else:
+        assert np.sum(d[51:61] < 0.2 * period) >= 6  # the old behaviour: a burst
+
+
+def test_drop_causes_on_synthetic_timing():
+    """drop_causes classifies a client's missing samples from the two timings (perf_counter s):
+    sample 3 was sent 0.05 ms before sample 4 (a burst), samples 6 and 7 fell in a 5 ms stall of
+    the client's poll loop, sample 9 was spaced and polled (ur_rtde's thread folded it)."""
+    from mbcd.io.rtde_stream import drop_causes
+
+    p = 1 / 500.0
+    sent = np.arange(12) * p + 100.0
+    sent[3] = sent[4] - 5e-5
+    server = {"t": np.arange(12) * p, "sent": sent, "due": np.arange(12) * p + 100.0,
+              "gc_start": np.array([sent[3] - 3e-3]), "gc_duration": np.array([3.5e-3])}
+    have = [0, 1, 2, 4, 5, 8, 10, 11]
+    client = {"t": np.array(have) * p, "stall_from": np.array([sent[5] + 1e-4]),
+              "stall_to": np.array([sent[8] + 1e-4]), "gc_start": np.array([]), "gc_duration": np.array([])}
+    c = drop_causes(server, client, 500.0)
+    assert c["dropped"] == 4 and c["server_burst"] == 1 and c["client_stall"] == 2 and c["receiver"] == 1
+    assert c["client_stall_gc"] == 0
+    assert c["server_late"] == 1 and c["server_late_gc"] == 1  # sample 3 was late, under the GC pause
+
+
+@pytest.mark.skipif(pytest.importorskip("rtde_receive", reason="ur_rtde not installed") is None, reason="")
+def test_served_push_is_detected_live_and_every_drop_is_a_gap_in_the_recording(d, tmp_path):
+    """serve 4 s (push at 2 s) on 127.0.0.64, read it with `mbcd monitor --rtde` (ur_rtde):
+    detected within 100 ms of the onset; the monitor's dropped count equals the timestamp gaps of
+    its --record file, which equal the served samples (--log) missing from the recording; the
+    drop causes (--timing of both) account for each. 0 drops is not asserted: the suite's
+    machine load is not controlled."""
+    import json
+    import subprocess
+    import sys
+
+    from mbcd.io import read_log
+    from mbcd.io.rtde_stream import drop_causes, read_timing
+
+    host = "127.0.0.64"
+    rec, served, st, ct = (tmp_path / n for n in ("rec.csv", "served.csv", "served.npz", "monitor.npz"))
+    cli = [sys.executable, "-c", "from mbcd.cli import main; main()"]
+    srv = subprocess.Popen([*cli, "serve", "--preset", "hold", "--duration", "4", "--rate", "500", "--seed", "7",
+                            "--collision", "push:t=2,link=forearm_link,force=80", "--host", host, "--log", str(served),
+                            "--timing", str(st), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        p = subprocess.run([*cli, "monitor", "--thresholds", str(d / "thr.json"), "--rtde", host, "--duration", "3.9",
+                            "--record", str(rec), "--timing", str(ct), "--reconnect", "2", "--json"],
+                           capture_output=True, text=True, timeout=180)
+        out, err = srv.communicate(timeout=60)
+    finally:
+        if srv.poll() is None:
+            srv.kill()
+    assert p.returncode == 0, p.stderr
+    assert srv.returncode == 0, err
+    lines = [json.loads(x) for x in p.stdout.splitlines()]
+    events, summary = lines[:-1], lines[-1]
+    assert events and 2.0 <= events[0]["time"] <= 2.1, (events, summary)
+    r, s = read_log(rec), read_log(served)
+    k = np.rint(r.t * 500.0).astype(int)
+    gaps = int(np.sum(np.diff(k) - 1))
+    ks = np.rint(s.t * 500.0).astype(int)
+    missing = int(np.sum((ks >= k[0]) & (ks <= k[-1]) & ~np.isin(ks, k)))
+    causes = drop_causes(read_timing(st), read_timing(ct), 500.0)
+    print(f"served session: {summary['samples']} samples, {summary['dropped']} dropped, causes {causes}, "
+          f"server {json.loads(out)['late_samples']} late")
+    assert summary["samples"] == r.n_samples
+    assert summary["dropped"] == gaps == missing == causes["dropped"]
+    assert causes["server_burst"] + causes["client_stall"] + causes["receiver"] == causes["dropped"]
+    assert causes["server_burst"] == 0  # catch-up sends are spaced (min gap 0.5 ms)

@@ -2,6 +2,7 @@
 (ur_rtde) or from project-CSV lines on stdin (the loop is :mod:`mbcd.workflow.monitor`)."""
 from __future__ import annotations
 
+import gc
 import sys
 from pathlib import Path
 from typing import Optional
@@ -27,13 +28,20 @@ def monitor(
     on_event: Optional[str] = typer.Option(None, "--on-event", metavar="CMD", help="run CMD once per event (not "
                                            "waited for; the event JSON is in $MBCD_EVENT)"),
     reconnect: float = typer.Option(10.0, "--reconnect", help="s to keep reconnecting after a lost connection"),
+    timing: Optional[Path] = typer.Option(None, "--timing", help="--rtde: write each sample's read time, the poll "
+                                          "loop's stalls and the GC pauses (.npz; for drop diagnostics)"),
+    gc_freeze: bool = typer.Option(True, "--gc-freeze/--no-gc-freeze", help="freeze the objects of the setup "
+                                   "out of the garbage collector's reach before reading"),
+    rt_priority: Optional[int] = typer.Option(None, "--rt-priority", help="--rtde: read under the real-time "
+                                              "scheduler (SCHED_FIFO, ur_rtde's receive thread too) at this "
+                                              "priority, 1-99 (needs root or an rtprio limit)"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
     """Detect collisions live, sample by sample; each event is one JSON line on stdout."""
     from mbcd.errors import InputError
     from mbcd.io.atomic import check_writable
-    from mbcd.io.rtde_stream import CsvLineSource, StreamRecorder, UrRtdeSource
+    from mbcd.io.rtde_stream import CsvLineSource, GcPauses, StreamRecorder, UrRtdeSource, write_timing
     from mbcd.workflow.monitor import EventCommand, load_monitor, run_monitor
 
     if (rtde is None) == (not stdin):
@@ -41,7 +49,9 @@ def monitor(
     if port != opt.RTDE_PORT:
         raise InputError(f"--port {port}: ur_rtde's RTDEReceiveInterface connects to port {opt.RTDE_PORT} only; "
                          "give the robot (or `mbcd serve`) its own --host instead")
-    for p in (events, record):
+    if rtde is None and (timing is not None or rt_priority is not None):
+        raise InputError("--timing and --rt-priority are for --rtde HOST; expected them with --rtde")
+    for p in (events, record, timing):
         if p is not None:
             check_writable(p, overwrite)
     m = load_monitor(thresholds, model, rate=frequency)
@@ -54,6 +64,13 @@ def monitor(
     events_file = None if events is None else open(events, "w")
     command = None if on_event is None else EventCommand(on_event)
     live = _LiveView(m) if sys.stdout.isatty() else None
+    if rt_priority is not None:  # before ur_rtde starts its receive thread: the thread inherits it
+        from mbcd.sim.rtde_server import set_realtime
+
+        set_realtime(rt_priority)
+    if gc_freeze:  # a full collection during the run then skips the loaded modules (10-40 ms otherwise)
+        gc.freeze()
+    pauses = GcPauses().install()
 
     def emit(e):
         line = e.to_json()
@@ -77,10 +94,13 @@ def monitor(
     except KeyboardInterrupt:
         status("stopped")
     finally:
+        pauses.remove()
         if events_file is not None:
             events_file.close()
         if command is not None:
             command.wait()
+        if timing is not None:
+            write_timing(timing, {**source.timing(), **pauses.arrays()}, overwrite=overwrite)
     s = m.summary()
     if as_json:
         print_json({k: s[k] for k in ("samples", "dropped", "events", "latency_ms_p50", "latency_ms_p99")})

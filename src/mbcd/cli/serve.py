@@ -27,6 +27,14 @@ def serve(
     host: LoopbackHost = "127.0.0.1",
     log: Optional[Path] = typer.Option(None, "--log", help="write what was served as the project CSV "
                                        "(t = the RTDE timestamp; plus the truth tau_ext, collision)"),
+    timing: Optional[Path] = typer.Option(None, "--timing", help="write every sample's due and send time, step "
+                                          "time and the GC pauses (.npz; for drop diagnostics)"),
+    catch_up_gap: float = typer.Option(0.25, "--catch-up-gap", help="least spacing of two sends while catching "
+                                       "up after a delay, in periods (0: back to back)"),
+    gc_freeze: bool = typer.Option(True, "--gc-freeze/--no-gc-freeze", help="freeze the objects of the setup "
+                                   "out of the garbage collector's reach before the run"),
+    rt_priority: Optional[int] = typer.Option(None, "--rt-priority", help="serve under the real-time scheduler "
+                                              "(SCHED_FIFO) at this priority, 1-99 (needs root or an rtprio limit)"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -34,6 +42,7 @@ def serve(
     from mbcd.errors import InputError
     from mbcd.io import write_log
     from mbcd.io.atomic import check_writable
+    from mbcd.io.rtde_stream import write_timing
     from mbcd.robots import load_robot
     from mbcd.sim.rtde_server import RtdeServer
     from mbcd.workflow.monitor import build_served_run, check_loopback
@@ -41,13 +50,17 @@ def serve(
     if noise not in ("on", "off"):
         raise InputError(f"--noise {noise!r}; expected on or off")
     check_loopback(host)
-    if log is not None:
-        check_writable(log, overwrite)  # fail before the work, not after it
+    if not 0.0 <= catch_up_gap < 1.0:
+        raise InputError(f"--catch-up-gap {catch_up_gap:g}; expected 0 <= gap < 1 (periods)")
+    for p in (log, timing):
+        if p is not None:
+            check_writable(p, overwrite)  # fail before the work, not after it
     run, meta = build_served_run(load_robot(robot), trajectory=trajectory, preset=preset, duration=duration,
                                  rate=rate, collisions=collision, noise=noise == "on", payload=payload, seed=seed,
                                  keep=log is not None)
     try:
-        server = RtdeServer(run, rate, host=host, port=rtde_port)
+        server = RtdeServer(run, rate, host=host, port=rtde_port, min_gap=catch_up_gap, gc_freeze=gc_freeze,
+                            rt_priority=rt_priority)
     except OSError as exc:
         raise InputError(f"cannot serve on {host}:{rtde_port} ({exc.strerror or exc}); expected a free port, "
                          "or another --host in 127.0.0.0/8") from None
@@ -61,12 +74,15 @@ def serve(
     finally:
         if log is not None and run.rows:
             write_log(run.log(meta), log, overwrite=overwrite)
+        if timing is not None:
+            write_timing(timing, server.timing(), overwrite=overwrite)
     summary["log"] = None if log is None else str(log)
     if as_json:
         print_json(summary)
     else:
         err_console.print(f"served {summary['samples']} samples ({summary['late_samples']} late, max "
-                          f"{summary['max_lateness_ms']:.1f} ms)" + (f"; wrote {log}" if log else ""), highlight=False)
+                          f"{summary['max_lateness_ms']:.1f} ms; {summary['catch_up_sends']} catch-up sends)"
+                          + (f"; wrote {log}" if log else ""), highlight=False)
 
 
 def register(app: typer.Typer) -> None:

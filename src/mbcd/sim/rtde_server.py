@@ -31,10 +31,20 @@ uint8 length + message, uint8 length + source, uint8 warning level) report proto
 payload), each also one line on stderr. A client that disconnects ends its session only.
 
 The run (:class:`ServedRun`) is the simulator's stepper paced in real time with a monotonic
-clock: sample k is sent at ``start + k / rate`` (the next sample is stepped while waiting).
+clock: sample k is due at ``start + k / rate`` (the next sample is stepped while waiting).
 ``timestamp`` is the sample's time in the run (s from the start), so the ``t`` column of the
 log written by :meth:`ServedRun.log` equals the RTDE timestamp. The run ends after its
 duration; the server then closes every connection.
+
+Catching up: after the serving thread was held up (the OS scheduled it out, a slow step), the
+samples that fell due meanwhile are not sent back to back but at least ``min_gap`` periods
+apart (default 0.25: 0.5 ms at 500 Hz) until the schedule is met again. A client that keeps
+only the newest package (ur_rtde's RTDEReceiveInterface: it decodes the last of the packages
+one read returned, "skipping package(1)") would otherwise lose all but the last of a burst.
+Every sample's due and send time (``time.perf_counter``, CLOCK_MONOTONIC: comparable with a
+client's on the same machine), its step time and this process's garbage-collector pauses are
+kept for :meth:`RtdeServer.timing` (``mbcd serve --timing``), to tell a drop the server caused
+from one the client did.
 
 Variables (:data:`OUTPUTS`): ``timestamp``, ``actual_q``, ``actual_qd``, ``actual_current``
 (A), ``target_current`` (the feed-forward current of the reference, A), ``target_moment``
@@ -48,13 +58,16 @@ client writes are echoed in the matching outputs).
 """
 from __future__ import annotations
 
+import gc
 import math
+import os
 import socket
 import socketserver
 import struct
 import sys
 import threading
 import time
+from array import array
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
@@ -494,13 +507,25 @@ class RtdeServer:
 
     :meth:`serve` blocks: it waits for a client's start (at most ``wait`` s, None: forever),
     paces the run in real time at ``rate`` Hz and returns a summary dict once the run is over
-    (or ``stop()`` was called). ``on_sample(frame)`` is called after each sample was sent."""
+    (or ``stop()`` was called). ``on_sample(frame)`` is called after each sample was sent.
+    ``min_gap``: the least spacing of two sends, in periods (catching up, module docstring);
+    ``gc_freeze``: move every object that exists when the run starts to the collector's
+    permanent generation (:func:`gc.freeze`), so that a full collection during the run does
+    not traverse the loaded modules (numpy, MuJoCo, the bindings); ``rt_priority``: run the
+    calling (serving) thread and the server's threads under SCHED_FIFO at this priority (1-99;
+    None: the normal scheduler); call :meth:`serve` from the thread that made the server."""
 
     def __init__(self, run: ServedRun, rate: float, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT,
-                 on_sample: Optional[Callable] = None):
+                 on_sample: Optional[Callable] = None, min_gap: float = 0.25, gc_freeze: bool = True,
+                 rt_priority: Optional[int] = None):
+        from ..io.rtde_stream import GcPauses
+
+        if not 0.0 <= min_gap < 1.0:
+            raise ValueError(f"min_gap {min_gap!r} periods; expected 0 <= min_gap < 1")
         self.run, self.rate = run, float(rate)
         self.host, self.port = host, port
         self.on_sample = on_sample
+        self.min_gap, self.gc_freeze, self.rt_priority = float(min_gap), bool(gc_freeze), rt_priority
         self.sessions: list[Session] = []
         self.input_owner: dict = {}
         self.registers: dict = {}
@@ -508,7 +533,15 @@ class RtdeServer:
         self._start = threading.Event()
         self._lock = threading.Lock()
         self.late = 0
+        self.catch_up = 0
         self.max_lateness = 0.0
+        # per served sample: due and send time (perf_counter s), step time (s, the frame after it)
+        self._t, self._due, self._sent, self._step = array("d"), array("d"), array("d"), array("d")
+        self.gc = GcPauses()
+        if rt_priority is not None:
+            # this thread serves; the listener and session threads started from here inherit the
+            # policy, so none of them can be preempted by other processes while holding the GIL
+            set_realtime(rt_priority)
         self._tcp = _TcpServer((host, port), self)
         self.port = self._tcp.server_address[1]
         self._thread = threading.Thread(target=self._tcp.serve_forever, kwargs={"poll_interval": 0.1}, daemon=True)
@@ -541,31 +574,64 @@ class RtdeServer:
         try:
             if not self._start.wait(wait) or self.closing.is_set():
                 return self._summary(0, 0.0)
-            period = 1.0 / self.rate
-            frame = self.run.next_frame(self.registers)
-            t0 = time.monotonic()
-            k = sent = 0
-            while not self.closing.is_set():
-                deadline = t0 + k * period
-                now = time.monotonic()
-                if deadline > now:
-                    time.sleep(deadline - now)
-                else:
-                    late = now - deadline
-                    if late > 0.5 * period:
-                        self.late += 1
-                    self.max_lateness = max(self.max_lateness, late)
-                self._broadcast(frame, k)
-                sent += 1
-                if self.on_sample is not None:
-                    self.on_sample(frame)
-                if self.run.done:
-                    break
-                frame = self.run.next_frame(self.registers)
-                k += 1
-            return self._summary(sent, time.monotonic() - t0)
+            if self.gc_freeze:
+                gc.freeze()
+            self.gc.install()
+            return self._serve()
         finally:
+            self.gc.remove()
             self.close()
+
+    def _serve(self) -> dict:
+        period = 1.0 / self.rate
+        gap = self.min_gap * period
+        perf, sleep = time.perf_counter, time.sleep
+        t_a, due_a, sent_a, step_a = self._t.append, self._due.append, self._sent.append, self._step.append
+        a = perf()
+        frame = self.run.next_frame(self.registers)
+        t0 = perf()
+        step_a(t0 - a)
+        k = sent = 0
+        last = -math.inf
+        while not self.closing.is_set():
+            due = t0 + k * period
+            at = due
+            if last + gap > due:  # behind schedule: catch up, but never back to back
+                at = last + gap
+                self.catch_up += 1
+            now = perf()
+            if at > now:
+                sleep(at - now)
+                now = perf()
+            late = now - due
+            if late > 0.5 * period:
+                self.late += 1
+            if late > self.max_lateness:
+                self.max_lateness = late
+            self._broadcast(frame, k)
+            last = now
+            t_a(frame.t)
+            due_a(due)
+            sent_a(now)
+            sent += 1
+            if self.on_sample is not None:
+                self.on_sample(frame)
+            if self.run.done:
+                break
+            a = perf()
+            frame = self.run.next_frame(self.registers)
+            step_a(perf() - a)
+            k += 1
+        return self._summary(sent, perf() - t0)
+
+    def timing(self) -> dict:
+        """The run's timing as numpy arrays: ``t`` (each served sample's timestamp, s), ``due``
+        and ``sent`` (``time.perf_counter`` s), ``step`` (s to step the sample), and the garbage
+        collector's pauses ``gc_start`` (perf_counter s), ``gc_duration`` s, ``gc_generation``."""
+        n = len(self._sent)
+        return {"t": np.array(self._t, float), "due": np.array(self._due, float), "sent": np.array(self._sent, float),
+                "step": np.array(self._step, float)[:n],
+                **self.gc.arrays()}
 
     def _broadcast(self, frame: Frame, k: int) -> None:
         with self._lock:
@@ -578,8 +644,17 @@ class RtdeServer:
                     break
 
     def _summary(self, sent: int, wall: float) -> dict:
+        """The run's summary: samples sent, late ones (sent more than half a period after they were
+        due), the largest lateness, catch-up sends (sent ``min_gap`` after the previous one rather
+        than when due), the closest two sends, the steps slower than a period, and GC pauses."""
+        d = np.diff(np.array(self._sent, float))
+        step = np.array(self._step, float)
+        period = 1.0 / self.rate
         return {"samples": sent, "rate_hz": self.rate, "wall_s": wall, "late_samples": self.late,
-                "max_lateness_ms": 1e3 * self.max_lateness, "host": self.host, "port": self.port}
+                "max_lateness_ms": 1e3 * self.max_lateness, "catch_up_sends": self.catch_up,
+                "min_send_gap_ms": None if d.size == 0 else 1e3 * float(d.min()),
+                "slow_steps": int(np.sum(step > period)), "max_step_ms": 1e3 * float(step.max()) if step.size else None,
+                "gc": self.gc.summary(), "host": self.host, "port": self.port}
 
     def close(self) -> None:
         self.closing.set()
@@ -592,3 +667,18 @@ class RtdeServer:
                 pass
         self._tcp.shutdown()
         self._tcp.server_close()
+
+
+def set_realtime(priority: int) -> None:
+    """Run the calling thread (and the threads it starts later) under SCHED_FIFO at ``priority``
+    (1-99): the OS then no longer holds it up for other processes' time slices (a 4 ms slice
+    is two samples at 500 Hz). Needs CAP_SYS_NICE (root, or an rtprio limit)."""
+    from ..errors import InputError
+
+    if not (hasattr(os, "sched_setscheduler") and 1 <= int(priority) <= 99):
+        raise InputError(f"real-time priority {priority!r}; expected 1..99 on Linux")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except PermissionError:
+        raise InputError(f"cannot set real-time priority {priority} (SCHED_FIFO): not permitted; expected root "
+                         "or an rtprio limit (ulimit -r), or leave out --rt-priority") from None
