@@ -135,19 +135,36 @@ void test_equals_time_varying() {
   mbcd::StandstillDetector a(mbcd::StandstillConfig::from_time_varying(tv));
   mbcd::TimeVaryingThresholdDetector b(tv);
   Eigen::Vector2d x, qd, qdd(0.3, 0.0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  int detected = 0, held = 0, reset_at = -1;
   for (int k = 0; k < 500; ++k) {
     x << 25.0 * std::sin(0.03 * k), 21.0 * std::cos(0.02 * k);
     qd << 0.5 * std::sin(0.01 * k), 0.0;
+    if (k % 37 == 5) x[1] = nan;   // non-finite samples, also while latched: held alike
+    if (k % 53 == 7) qd[0] = nan;
     const auto sa = a.step(x, qd, qdd, k * kDt);
     const auto sb = b.step(x, qd, qdd, k * kDt);
     CHECK(sa == sb);
-    CHECK_NEAR(a.upper()[0], b.upper()[0], 0.0);
-    CHECK_NEAR(a.lower()[1], b.lower()[1], 0.0);
+    CHECK(a.any_beyond() == b.any_beyond());
+    CHECK(a.event().sample == b.event().sample && a.event().first_joint == b.event().first_joint);
+    CHECK((std::isnan(a.event().time) && std::isnan(b.event().time)) || a.event().time == b.event().time);
+    held += sa == DetectionStatus::kHeldNonFinite;
+    if (sa != DetectionStatus::kHeldNonFinite) {
+      // the bounds agree at every valid sample (a held sample keeps the standstill detector's; the
+      // time-varying one may already have evaluated them from a finite qd)
+      CHECK_NEAR(a.upper()[0], b.upper()[0], 0.0);
+      CHECK_NEAR(a.lower()[1], b.lower()[1], 0.0);
+    }
     if (sa == DetectionStatus::kDetected) {
+      ++detected;
+      reset_at = k + 10;  // latched for 10 samples first
+    }
+    if (k == reset_at) {
       a.reset();
       b.reset();
     }
   }
+  CHECK(detected >= 3 && held >= 20);
 }
 
 void test_non_finite_and_batch() {
