@@ -242,25 +242,35 @@ def test_virtual_ur10e_payload_target():
 
 
 # ----------------------------------------------------------------------------- real UR10e
-#: the project's structured-TLS gains from the 14harm pair (eq. 10, K1 fixed at 10; benchmarks/payload_real.py)
-TLS_GAINS = [10.0, 12.373, 9.937, 10.385, 10.302, 10.338]
-
-
 @pytest.mark.slow
 def test_real_ur10e_two_loaded_runs_agree():
-    """Table 2's gains give ~2.35-2.46 kg (README: their scale is ~15 % low on joints 2-4); the two
-    runs agree within 3 % unweighted (1.6 %; joint-weighted 3.9 %), and with the TLS gains within
-    0.1 % (2.80 kg both, the 15harm run not used for the gains)."""
+    """Each loaded run's mass with drive gains that did not see it: eq. 10 structured-TLS gains
+    (K1 = 10, 2.805 kg) from the other run's unloaded/loaded pair, the arm model by SDP from
+    30sec_12harm. The two estimates agree within 3 % (measured 0.2 %: 2.801 / 2.807 kg); with
+    the gains of a run's own pair its estimate would be circular (the 2.805 kg set the gains)."""
     if not SHARED.is_dir():
         pytest.skip(f"real UR10e logs not found at {SHARED}")
-    from mbcd.identification import identify
+    from mbcd.identification import identify, process
+    from mbcd.identification.drive_gains import estimate_drive_gains
     from mbcd.io import read_ur31
 
     r = ur10e()
+    base = compute_base_parameters(r)
+
+    def processed(f, rows):
+        lg = read_ur31(SHARED / f, rows=rows)
+        pr = process(lg.t, lg.q, lg.qd, lg.current)
+        return pr.q, pr.qd, pr.qdd, pr.tau
+
+    pairs = {"14": (("ur-20_02_19_14harm50sec.csv", "195:4966"), ("ur-20_02_19_14harm50secLoad.csv", "308:5071")),
+             "15": (("ur-20_02_19_15harm50sec.csv", "267:5060"), ("ur-20_02_19_15harm50secLoad.csv", "361:5153"))}
+    loaded = {"15": ("ur-20_02_19_15harm50secLoad.csv", "260:5136"),
+              "14": ("ur-20_02_19_14harm50secLoad.csv", "200:5040")}
     f30 = read_ur31(SHARED / "ur-20_02_10-30sec_12harm.csv", rows="635:3467")
-    runs = [read_ur31(SHARED / f, rows=rows) for f, rows in (("ur-20_02_19_15harm50secLoad.csv", "260:5136"),
-                                                            ("ur-20_02_19_14harm50secLoad.csv", "200:5040"))]
-    for gains, weights in ((K, None), (TLS_GAINS, "joint")):
-        arm, _ = identify(r, f30, method="sdp", drive_gains=gains)
-        m = [identify_payload(arm, lg, weights=weights)[1].mass for lg in runs]
-        assert abs(m[0] - m[1]) / np.mean(m) < 0.03, (gains, m)
+    m = {}
+    for run, other in (("14", "15"), ("15", "14")):
+        u, lo = processed(*pairs[other][0]), processed(*pairs[other][1])
+        K = estimate_drive_gains(r, base, u, lo, 2.805, method="tls", fixed={0: 10.0}).gains
+        arm, _ = identify(r, f30, method="sdp", drive_gains=K)
+        m[run] = identify_payload(arm, read_ur31(SHARED / loaded[run][0], rows=loaded[run][1]))[1].mass
+    assert abs(m["14"] - m["15"]) / np.mean(list(m.values())) < 0.03, m

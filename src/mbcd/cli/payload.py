@@ -68,8 +68,8 @@ def _print_fit(fit) -> None:
                  f"{', '.join(f'{v:.2f}' for v in fit.residual_rms)} N*m (arm alone "
                  f"{', '.join(f'{v:.2f}' for v in fit.residual_rms_arm)})")
     if "reference" in fit.info:
-        lines.append(f"tare: the arm model's error along the payload's columns removed ({fit.info['covariance'].get('tare')} "
-                     "covariance of the two runs)")
+        kind = fit.info["covariance"].get("tare")
+        lines.append(f"tare: the arm model's error along the payload's columns removed ({kind} covariance of the runs)")
     for c in fit.combinations:
         lines.append(f"  poorly excited: {c['combination']} (relative singular value "
                      f"{c['relative_singular_value']:.2g})")
