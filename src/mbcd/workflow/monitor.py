@@ -231,11 +231,12 @@ def monitor_log(thresholds, model, log, *, rate: Optional[float] = None) -> Moni
     if rate is None:
         rate = 1.0 / float(np.median(np.diff(log.t)))
     m = Monitor(thresholds, model, rate=rate)
+    # the torque column wins over K * current, as in mbcd detect (channels.read_runs) and the
+    # stdin reader: one rule for every path
     cur, it, tau = log.current, log.i_target, log.tau
-    use_tau = cur is None
     for k in range(log.n_samples):
         m.step(StreamSample(float(log.t[k]), log.q[k], log.qd[k], None if cur is None else cur[k],
-                            None if it is None else it[k], tau[k] if use_tau and tau is not None else None))
+                            None if it is None else it[k], None if tau is None else tau[k]))
     return m
 
 
