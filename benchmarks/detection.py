@@ -20,6 +20,13 @@ collision detected with median delay <= 10 ms at 1 kHz and <= 30 ms at 100 Hz, e
 with median delay <= 60 ms; gentle pushes: >= 7 of 8 detected (still and moving each) with
 median delay <= 150 ms; zero false alarms over >= 30 min. ``--quick``: a smoke test (3 hard, 2 firm, 3+3 gentle,
 2 min held-out), not a result.
+
+``--friction SIGN ...`` (issue 11): every scheme once per detection-time Coulomb sign of the
+observers (model: the identified sign; dead_band: v_db from the fit runs' at-rest velocity
+noise; dead_band:V; smooth:V; exact), the model identified as always. Result for the UR10e
+standstill scheme (benchmarks/results/detection_friction.json): the model's own sign
+(tanh(qd / 0.01)) is best; dead_band, smooth:0.03 and smooth:0.1 find the gentle still-arm
+pushes later (median 198-216 ms against 155) and raise false alarms (14-24 per hour).
 """
 from __future__ import annotations
 
@@ -235,13 +242,14 @@ def main(argv=None) -> dict:
     payload = {
         "benchmark": "detection", "machine": machine(), "timings_s": timings, "quick": bool(a.quick),
         "detection_sources_sha256": SOURCES, "run_started": started,
-        "setup": {"margin": S.MARGIN, "min_duration": S.MIN_DURATION, "target_false_alarm_rate_per_hour": S.TARGET_RATE,
+        "setup": {"friction": a.friction, "margin": S.MARGIN, "min_duration": S.MIN_DURATION, "target_false_alarm_rate_per_hour": S.TARGET_RATE,
                   "fit_runs": [[x[0], x[1], x[2], x[3]] for x in S.FIT_RUNS],
                   "fit_seconds": sum(x[2] for x in S.FIT_RUNS), "targets": TARGETS,
                   "robots": {r: p["setup"] for r, p in per_robot.items()}},
         "table_markdown": "\n\n".join("\n".join(p["table"]) for p in per_robot.values()),
         "schemes_meeting_all_targets": {r: p["meet_all"] for r, p in per_robot.items()},
         "fits": {r: p["fits"] for r, p in per_robot.items()},
+        "detection_friction": {r: p["detection_friction"] for r, p in per_robot.items()},
         "results": {r: p["results"] for r, p in per_robot.items()},
         "per_case": {r: p["per_case"] for r, p in per_robot.items()},
     }

@@ -52,6 +52,18 @@ a mean band on those runs narrower than the static bounds with the cross-validat
 (momentum L = 20 /s: 24 38 13 4.1 4.1 2.9 N*m against 35 51 18 5.9 8.8 7.9). The
 cross-validated margin (0.65 for the static momentum bounds) is conservative: it is set by
 the most aggressive fit run (20sec_12harm, joint 2) and by the wrist joints held at rest.
+
+Detection-time friction sign (issue 11; ``--friction model dead_band smooth:0.01 ...``, results in
+benchmarks/results/detection_real_friction.json): the standstill scheme (momentum L = 40 /s)
+with the observers' Coulomb term evaluated with another sign at detection, the model identified
+as always (tanh(qd / 0.002)). No sign is better on every measure. The dead band derived from
+the at-rest velocity noise is ~2-3e-4 rad/s (the UR's qd reads exactly 0 at settled rest: RMS
+<= 1.4e-5 rad/s), so it acts like the exact sign on the relaxation after a stop: rest band of
+joint 2 17.9 N*m (3.8 with the model's sign), 3 leave-one-run-out false alarms. Wider signs
+(smooth v_s 0.005-0.02, dead band 3e-3) narrow the rest bands of joints 2-3 (3.8 -> 2.2-2.3 and
+2.1 -> 0.7-1.0 N*m; joint 1's 4.1, set by a hold with qd = 0, is unchanged) and find 0.3 s pulses
+on joints 2-3 at rest sooner, but find the first real push of push_pose_2 later (96 ms instead
+of 84), lose push 2 and delay push 4 (54-76 ms instead of 44); the false alarm count stays 1.
 """
 from __future__ import annotations
 
@@ -282,7 +294,10 @@ def main(argv=None) -> dict:
         import json
 
         payload = json.loads(Path(args.print_json).read_text())
-        print_tables(payload)
+        if "variants" in payload:  # a --friction results file
+            print_friction(payload["variants"])
+        else:
+            print_tables(payload)
         return payload
     if not DATA.is_dir():
         sys.exit(f"skipped: {DATA} not found")

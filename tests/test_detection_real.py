@@ -189,3 +189,28 @@ def test_friction_aware_fit_analytic_case():
         TimeVaryingThresholds.fit_friction_aware([run], [1.0], margin=0.1)
     with pytest.raises(InputError, match="need qd"):
         TimeVaryingThresholds.fit_friction_aware([Run(tau, t)], fc)
+
+
+def test_ur10e_velocity_reads_zero_at_settled_rest(bench, ur10e_data):
+    """Why a dead band from the at-rest velocity noise cannot help on the real UR10e (issue 11,
+    benchmarks/detection_real.py --friction): over the settled rest samples of the 27 shared free
+    runs (the standstill scheme's, command unchanged) the measured qd reads exactly 0 in nearly
+    every sample, so tanh(qd / 0.002) is 0 there already, and the dead band derived from it
+    (5 RMS or the largest |qd|) is below 1e-3 rad/s: it acts like the exact sign on the
+    relaxation after a stop (measured: rest band of joint 2 17.9 N*m instead of 3.8)."""
+    import _real_standstill as rs
+    from mbcd.detection.standstill import command_signal, detection_friction_sign, rest_velocity_noise
+
+    logs = rs.load(ur10e_data, bench.K)
+    assert len(logs) == 27
+    runs = [rs._Cut(log, k1) for log, k1 in logs.values()]
+    cmds = [command_signal(log, bench.K)[:k1] for log, k1 in logs.values()]
+    st = rest_velocity_noise(runs, cmds)
+    assert st["seconds"] > 50.0  # the holds p1..p5 alone give ~38 s
+    Q = np.vstack([r.qd[np.abs(r.qd).max(axis=1) <= 0.01] for r in runs])  # loose reference: |qd| <= 0.01
+    assert np.all(st["rms"] < 2e-5), st["rms"]  # measured 0.3e-6 .. 1.4e-5 rad/s
+    assert np.all(st["max"] <= 3.0001e-4), st["max"]
+    # the loose selection (|qd| <= 0.01 without the command and settling) takes in slow motion
+    assert np.all(np.sqrt(np.mean(Q ** 2, axis=0)) > 10 * st["rms"])
+    keys = detection_friction_sign("dead_band", runs, cmds)
+    assert max(keys["friction_sign_velocity"]) <= 3.0001e-4

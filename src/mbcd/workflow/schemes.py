@@ -37,8 +37,13 @@ SCHEMES = ("auto", "static", "time-varying", "friction-aware", "standstill")
 #: motion (benchmarks/detection_real.py; README "Detection on the real UR10e")
 DEFAULT_SCHEME = "auto"
 _RATE_SCHEMES = ("static", "friction-aware", "standstill")
-#: the detection-time Coulomb sign of the observers when none is asked for
-#: (:class:`FitOptions`; benchmarks/detection_real.py --friction, benchmarks/detection.py --friction)
+#: the detection-time Coulomb sign of the observers when none is asked for (:class:`FitOptions`):
+#: the identified model's own. Measured (benchmarks/detection_real.py --friction,
+#: benchmarks/detection.py --friction): no other sign is better on every measure. On the real
+#: UR10e the velocity reads 0 at settled rest, so a dead band from its noise acts as the exact
+#: sign (rest bands up to 4.7x wider); wider signs narrow the rest bands of joints 2-3 but find
+#: the real pushes later. On the virtual UR10e every other sign widens the wrists' rest bands
+#: and raises false alarms.
 DEFAULT_DETECTION_FRICTION = "model"
 
 
