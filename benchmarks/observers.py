@@ -39,22 +39,27 @@ TARGET = {"momentum": 1.0, "fdyn": 1.0, "smo": 1.0, "ndob": 1.5, "kalman": 2.5}
 REFERENCE_US = {"momentum": 2.0, "fdyn": 2.1, "smo": 2.05, "ndob": 3.3, "kalman": 5.4}
 
 
-def run_binary(path: str) -> dict:
-    out = subprocess.run([path], check=True, capture_output=True, text=True).stdout
+def run_binary(path: str, reps: int) -> dict:
+    urdf = str(ROOT / "src" / "mbcd" / "robots" / "ur10e.urdf")
+    out = subprocess.run([path, urdf, str(reps)], check=True, capture_output=True, text=True).stdout
     return json.loads(out)
 
 
-def cpp_numbers(repeats: int, baseline: str | None) -> tuple[dict, dict | None, dict]:
-    """Median over `repeats` runs of the bench_observers binary (and of `baseline`, alternated)."""
+def cpp_numbers(repeats: int, baseline: str | None, reference: str | None,
+                reps: int) -> tuple[dict, dict | None, dict | None, dict]:
+    """Median over `repeats` runs of the bench_observers binary (and of `baseline` and
+    `reference`, alternated run by run)."""
     bins = sorted(glob.glob(str(ROOT / "build" / "cp*" / "cpp" / "tests" / "bench_observers")))
     if not bins:
         raise SystemExit("bench_observers not built: run `make build` first")
     load = {"before": list(os.getloadavg())}
-    runs, base_runs = [], []
+    runs, base_runs, ref_runs = [], [], []
     for _ in range(repeats):
         if baseline:
-            base_runs.append(run_binary(baseline))
-        runs.append(run_binary(bins[0]))
+            base_runs.append(run_binary(baseline, reps))
+        if reference:
+            ref_runs.append(run_binary(reference, reps))
+        runs.append(run_binary(bins[0], reps))
     load["after"] = list(os.getloadavg())
 
     def summarise(rs: list[dict]) -> dict:
@@ -63,7 +68,19 @@ def cpp_numbers(repeats: int, baseline: str | None) -> tuple[dict, dict | None, 
                 "us_per_step_runs": {k: [r["us_per_step"][k] for r in rs] for k in names},
                 "allocations_per_step": {k: max(r["allocations_per_step"][k] for r in rs) for k in names}}
 
-    return summarise(runs), (summarise(base_runs) if baseline else None), load
+    cur = summarise(runs)
+
+    def versus(other_runs: list[dict]) -> dict | None:
+        if not other_runs:
+            return None
+        out = summarise(other_runs)
+        # Ratio within each alternated pair (same load), then the median over pairs.
+        out["paired_ratio"] = {k: statistics.median(r["us_per_step"][k] / b["us_per_step"][k]
+                                                    for r, b in zip(runs, other_runs))
+                               for k in out["us_per_step"] if k in cur["us_per_step"]}
+        return out
+
+    return cur, versus(base_runs), versus(ref_runs), load
 
 
 def python_numbers(N: int = 200_000, steps: int = 20_000):
@@ -100,8 +117,12 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write the results to this file")
     ap.add_argument("--repeats", type=int, default=7, help="runs of the C++ binary (median reported)")
     ap.add_argument("--baseline", help="bench_observers binary of an earlier build, run alternately")
+    ap.add_argument("--reference", help="a binary timing the reference library's observers on this UR10e "
+                    "(same arguments and JSON as bench_observers; built outside the repo: its code is not ours), "
+                    "run alternately")
+    ap.add_argument("--reps", type=int, default=100_000, help="steps per timing round of the C++ binary")
     args = ap.parse_args()
-    cpp, base, load = cpp_numbers(args.repeats, args.baseline)
+    cpp, base, ref, load = cpp_numbers(args.repeats, args.baseline, args.reference, args.reps)
     step_us, batch = python_numbers()
     res = {
         "cpp_us_per_step": {k: cpp["us_per_step"][k] for k in KEYS},
@@ -109,6 +130,7 @@ def main() -> None:
         "reference_us_per_step": REFERENCE_US,
         "ratio_to_reference": {k: cpp["us_per_step"][k] / REFERENCE_US[k] for k in KEYS},
         "repeats": args.repeats,
+        "steps_per_round": args.reps,
         "load_average_1_5_15min": load,
         "python_step_us": step_us,
         "python_batch_samples_per_s": batch,
@@ -120,20 +142,34 @@ def main() -> None:
         res["baseline"] = {"binary": args.baseline,
                            "cpp_us_per_step": {k: base["us_per_step"][k] for k in KEYS},
                            "cpp_us_per_step_runs": {k: base["us_per_step_runs"][k] for k in KEYS},
-                           "ratio_to_reference": {k: base["us_per_step"][k] / REFERENCE_US[k] for k in KEYS}}
+                           "ratio_to_reference": {k: base["us_per_step"][k] / REFERENCE_US[k] for k in KEYS},
+                           "paired_ratio_current_over_baseline": {k: base["paired_ratio"][k] for k in KEYS}}
+    if ref:
+        res["reference_side_by_side"] = {
+            "binary": args.reference,
+            "cpp_us_per_step": {k: ref["us_per_step"][k] for k in KEYS},
+            "cpp_us_per_step_runs": {k: ref["us_per_step_runs"][k] for k in KEYS},
+            "paired_ratio_current_over_reference": {k: ref["paired_ratio"][k] for k in KEYS}}
     print(f"C++: median of {args.repeats} runs; load average (1/5/15 min) before "
           f"{'/'.join(f'{x:.2f}' for x in load['before'])}, after {'/'.join(f'{x:.2f}' for x in load['after'])}")
     print(f"{'observer':<10} {'C++ us/step':>12} {'target':>7} {'ref us':>7} {'x ref':>6} {'Py step us':>11} "
-          f"{'batch samples/s':>16} {'allocs/step':>12}" + (f" {'baseline us':>12} {'x ref':>6}" if base else ""))
+          f"{'batch samples/s':>16} {'allocs/step':>12}" + (f" {'baseline us':>12} {'x ref':>6} {'new/old':>8}" if base else ""))
     for k in KEYS:
         line = (f"{k:<10} {res['cpp_us_per_step'][k]:>12.3f} {TARGET[k]:>7.1f} {REFERENCE_US[k]:>7.2f} "
                 f"{res['ratio_to_reference'][k]:>6.3f} {step_us[k]:>11.2f} {batch[k]:>16,.0f} "
                 f"{res['allocations_per_step'][k]:>12g}")
         if base:
-            line += f" {res['baseline']['cpp_us_per_step'][k]:>12.3f} {res['baseline']['ratio_to_reference'][k]:>6.3f}"
+            b = res["baseline"]
+            line += (f" {b['cpp_us_per_step'][k]:>12.3f} {b['ratio_to_reference'][k]:>6.3f} "
+                     f"{b['paired_ratio_current_over_baseline'][k]:>8.3f}")
         print(line)
     for k, v in res["cpp_extra_us_per_step"].items():
         print(f"{k:<10} {v:>12.3f}")
+    if ref:
+        r = res["reference_side_by_side"]
+        print("reference binary, alternated: " + ", ".join(
+            f"{k} {r['cpp_us_per_step'][k]:.3f} us (mbcd/ref {r['paired_ratio_current_over_reference'][k]:.3f})"
+            for k in KEYS))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.json.with_suffix(args.json.suffix + ".tmp")
