@@ -170,6 +170,24 @@ def processing_bias(r, arm_t, lim) -> dict:
                 "mass_error_kg": float(m - MASS), "rows_kept": float(keep.mean())}
 
     out = {"true states": fit(res.q, res.qd, res.qdd, res.log.tau)}
+    # the same run with the truth's Coulomb friction off (fc = 0 on every joint; arm model alike)
+    import dataclasses
+
+    tr = sim.default_truth(r, payload=pl)
+    pi = tr.robot.parameters.vector.reshape(6, 14).copy()
+    pi[:, 12] = 0.0
+    rob_fc0 = tr.robot.with_parameters(pi.reshape(-1))
+    rob_fc0.friction_sign_velocity = tr.sign_velocity
+    res0 = sim.simulate(r, trajectory=sim.from_excitation(ex.trajectory, DURATION), duration=DURATION, rate=RATE,
+                        seed=1, noise=False, truth=dataclasses.replace(tr, robot=rob_fc0))
+    pa = pi.copy()
+    pa[5, :10] -= pl.block()
+    rob_keep, rob = rob, rob_fc0.with_parameters(pa.reshape(-1))
+    rob.friction_sign_velocity = tr.sign_velocity
+    pr0 = process(res0.log.t, res0.log.q, res0.log.qd, res0.log.tau, cutoff=40.0)
+    out["truth without Coulomb friction (fc = 0), processed, cutoff 40 Hz"] = fit(pr0.q, pr0.qd, pr0.qdd, pr0.tau)
+    out["qdd_rms_error_40hz_fc0"] = [round(float(v), 4) for v in np.sqrt(np.mean((pr0.qdd - res0.qdd) ** 2, 0))]
+    rob = rob_keep
     for cut in (40.0, 20.0, 10.0):
         pr = process(res.log.t, res.log.q, res.log.qd, res.log.tau, cutoff=cut)
         out[f"processed, cutoff {cut:g} Hz"] = fit(pr.q, pr.qd, pr.qdd, pr.tau)
