@@ -120,6 +120,7 @@ def main() -> None:
     ap.add_argument("--reference", help="a binary timing the reference library's observers on this UR10e "
                     "(same arguments and JSON as bench_observers; built outside the repo: its code is not ours), "
                     "run alternately")
+    ap.add_argument("--reference-label", default="", help="what the --reference binary times (stored in the JSON)")
     ap.add_argument("--reps", type=int, default=100_000, help="steps per timing round of the C++ binary")
     args = ap.parse_args()
     cpp, base, ref, load = cpp_numbers(args.repeats, args.baseline, args.reference, args.reps)
@@ -147,6 +148,7 @@ def main() -> None:
     if ref:
         res["reference_side_by_side"] = {
             "binary": args.reference,
+            "label": args.reference_label,
             "cpp_us_per_step": {k: ref["us_per_step"][k] for k in KEYS},
             "cpp_us_per_step_runs": {k: ref["us_per_step_runs"][k] for k in KEYS},
             "paired_ratio_current_over_reference": {k: ref["paired_ratio"][k] for k in KEYS}}
