@@ -307,3 +307,32 @@ def test_detection_friction_sign_is_stored_with_the_thresholds_and_applied_by_de
     assert cli["first_time"] == pytest.approx(out.result.first_time, abs=1e-9)
     with pytest.raises(Exception, match="friction sign"):
         FitOptions(scheme="standstill", friction_sign="stribeck").check()
+
+
+def test_export_cpp_carries_the_detection_friction_sign(d, tmp_path):
+    """export-cpp writes the Coulomb sign the thresholds' observers were fitted with (the stored
+    friction_sign tuning) into params.txt, not the model's own, so the C++ loop evaluates the
+    same friction as `mbcd detect`; a per-joint velocity the file cannot hold is refused."""
+    from mbcd.io.control_files import SIGN_KEYS
+
+    if not (d / "ss_friction.json").exists():
+        pytest.skip("needs the file of test_detection_friction_sign_is_stored_with_the_thresholds_and_applied_by_detect")
+
+    def sign_line(params):
+        (ln,) = [ln for ln in params.read_text().splitlines() if ln.startswith(SIGN_KEYS["smooth"] + " ")]
+        return float(ln.split()[1])
+
+    mbcd("export-cpp", "--model", d / "model.json", "--thresholds", d / "ss_friction.json", "--out-dir", tmp_path)
+    own = tmp_path / "own"
+    own.mkdir()
+    mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "standstill", "--data", d / "free1.csv",
+         d / "hold1.csv", d / "hold2.csv", "--out", own / "thr.json")
+    mbcd("export-cpp", "--model", d / "model.json", "--thresholds", own / "thr.json", "--out-dir", own)
+    assert sign_line(tmp_path / "params.txt") == 0.05 and sign_line(own / "params.txt") == pytest.approx(0.01)
+    f = json.loads((d / "ss_friction.json").read_text())
+    f["observer"]["tuning"]["friction_sign_velocity"] = [0.05, 0.05, 0.02, 0.05, 0.05, 0.05]
+    (tmp_path / "per_joint.json").write_text(json.dumps(f))
+    (tmp_path / "x").mkdir()
+    p = mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "per_joint.json", "--out-dir",
+             tmp_path / "x", check=False)
+    _one_line_error(p, "per-joint friction sign velocities")

@@ -33,6 +33,10 @@ class ControllerExport:
     schemes: list
     names: list
     command_drive_gains: Optional[np.ndarray]
+    #: the Coulomb sign the observers evaluate the model's friction with at detection (the
+    #: channels' stored ``friction_sign`` tuning, else the model's own; params.txt carries it)
+    friction_sign: str = "smooth"
+    sign_velocity: float = 0.0
 
     @property
     def multi(self) -> bool:
@@ -91,7 +95,32 @@ def controller_export(im, thr, *, model_file=None, thresholds_file=None) -> Cont
             raise InputError("the standstill thresholds watch the command K * i_target, and neither they nor the "
                              "model record the drive gains K; expected a model identified with --drive-gains",
                              file=thresholds_file)
-    return ControllerExport(im, thr, gains, [c.type for c in chans], names, K)
+    sign, v = _detection_friction_sign(im, chans, names, thresholds_file)
+    return ControllerExport(im, thr, gains, [c.type for c in chans], names, K, sign, v)
+
+
+def _detection_friction_sign(im, chans, names, thresholds_file) -> tuple:
+    """(sign kind, velocity rad/s) the channels' observers use: the tuning keys
+    ``friction_sign`` / ``friction_sign_velocity`` stored at the fit
+    (:data:`mbcd.workflow.channels.FRICTION_KEYS`), else the model's. The example's params.txt
+    takes one sign and one velocity for all joints and channels, so anything else is refused."""
+    from .channels import FRICTION_KEYS
+
+    signs = set()
+    for name, c in zip(names, chans):
+        tuning = (c.observer or {}).get("tuning", {})
+        if FRICTION_KEYS[0] not in tuning:
+            signs.add((im.friction_sign, float(im.friction_sign_velocity)))
+            continue
+        v = np.asarray(tuning.get(FRICTION_KEYS[1], 0.0), float).reshape(-1)
+        if v.size > 1 and not np.all(v == v[0]):
+            raise InputError(f"channel '{name}': per-joint friction sign velocities {v.tolist()} rad/s; the C++ "
+                             "example's params.txt takes one velocity for all joints", file=thresholds_file)
+        signs.add((str(tuning[FRICTION_KEYS[0]]), float(v[0])))
+    if len(signs) > 1:
+        raise InputError(f"the channels evaluate friction with different signs {sorted(signs)}; the C++ example "
+                         "takes one sign for all channels", file=thresholds_file)
+    return signs.pop()
 
 
 def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path, *, comments=(),
@@ -103,8 +132,8 @@ def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path,
     _write_thresholds(ex, thresholds, comments, overwrite)
     im = ex.model
     note = [] if im.payload is None else [payload_comment(im.payload.mass, im.payload.com, im.n_joints)]
-    write_parameter_file(params, im.loaded_standard, friction_sign=im.friction_sign,
-                         sign_velocity=im.friction_sign_velocity, comments=[*comments, *note], overwrite=overwrite)
+    write_parameter_file(params, im.loaded_standard, friction_sign=ex.friction_sign,
+                         sign_velocity=ex.sign_velocity, comments=[*comments, *note], overwrite=overwrite)
 
 
 def _channel_rows(thr, gain: float, name: str, path):
