@@ -305,6 +305,9 @@ def test_detection_friction_sign_is_stored_with_the_thresholds_and_applied_by_de
     assert out.result.detected and HOLD_ONSET < out.result.first_time < HOLD_ONSET + 0.2
     cli = _detect(d / "ss_friction.json", d / "holdhit.csv")
     assert cli["first_time"] == pytest.approx(out.result.first_time, abs=1e-9)
+    # repeating the observer on the command line keeps the stored sign (a derived key)
+    again = _detect(d / "ss_friction.json", d / "holdhit.csv", "--observer", "momentum", "--gain", 30)
+    assert again["first_time"] == pytest.approx(out.result.first_time, abs=1e-9)
     with pytest.raises(Exception, match="friction sign"):
         FitOptions(scheme="standstill", friction_sign="stribeck").check()
 

@@ -70,9 +70,11 @@ def check_observer(thr, im, observer: Optional[str], tuning: dict, thresholds: P
     if observer is not None and isinstance(thr, MultiThresholds):
         raise InputError(f"the thresholds hold {len(thr.channels)} channels ({', '.join(thr.names)}); --observer "
                          "checks a one-channel file, expected no --observer", file=thresholds)
-    if tuning:  # the run-dependent parts (dt, q_ref) are not the user's to repeat
+    if tuning:  # the derived parts (dt, q_ref, the detection friction sign) are not the user's to repeat
+        from .channels import DERIVED_KEYS
+
         tuning = {**{k: v for k, v in ((thr.observer or {}).get("tuning") or {}).items()
-                     if k in ("dt", "q_ref")}, **tuning}
+                     if k in DERIVED_KEYS}, **tuning}
     arm = im.arm_parameters_hash()
     detail = arm_difference(thr, im) if (thr.model or {}).get("parameters_hash") not in (None, arm) else None
     thr.check_compatible(robot=im.robot_name, parameters_hash=arm, n_joints=im.n_joints, observer_kind=observer,
