@@ -339,3 +339,15 @@ def test_export_cpp_carries_the_detection_friction_sign(d, tmp_path):
     p = mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "per_joint.json", "--out-dir",
              tmp_path / "x", check=False)
     _one_line_error(p, "per-joint friction sign velocities")
+
+
+def test_detection_friction_sign_from_the_cli(d, tmp_path):
+    """`thresholds --detection-friction-sign smooth:0.05` stores the sign as the Python option does;
+    an unknown kind is one line, exit 2."""
+    mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "standstill", "--data", d / "free1.csv",
+         d / "hold1.csv", d / "hold2.csv", "--detection-friction-sign", "smooth:0.05", "--out", tmp_path / "t.json")
+    tuning = json.loads((tmp_path / "t.json").read_text())["observer"]["tuning"]
+    assert tuning["friction_sign"] == "smooth" and np.allclose(tuning["friction_sign_velocity"], 0.05)
+    p = mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--data", d / "free1.csv",
+             "--detection-friction-sign", "stribeck", "--out", tmp_path / "u.json", check=False)
+    _one_line_error(p, "detection friction sign 'stribeck'")

@@ -48,6 +48,11 @@ def thresholds(
     settle_time: Optional[float] = typer.Option(None, "--settle-time", help="standstill: s at rest after a stop "
                                                 "before the baseline is captured (default 1)"),
     min_duration: int = typer.Option(1, "--min-duration", help="samples beyond a bound before an event"),
+    detection_friction_sign: Optional[str] = typer.Option(
+        None, "--detection-friction-sign", metavar="KIND[:V]",
+        help="Coulomb sign the observers evaluate the model's friction with at detection: model (default: the "
+             "identified sign) | exact | smooth:V | dead_band[:V] (V rad/s; dead_band without V: from the fit runs' "
+             "at-rest velocity noise); stored in THR.json and applied by detect, monitor and export-cpp"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -57,7 +62,9 @@ def thresholds(
     from mbcd.workflow import FitOptions
     from mbcd.workflow.detect import fit_thresholds
 
-    options = FitOptions(scheme, margin, false_alarm_rate, min_duration, rest_velocity, settle_time)
+    sign, sign_v = _detection_sign(detection_friction_sign)
+    options = FitOptions(scheme, margin, false_alarm_rate, min_duration, rest_velocity, settle_time,
+                         friction_sign=sign, friction_sign_velocity=sign_v)
     with Progress(transient=True, console=err_console) as progress:
         task = progress.add_task("observer", total=None)
         fit = fit_thresholds(model, opt.runs(ctx, data), out, options, observers=observer,
@@ -66,6 +73,14 @@ def thresholds(
                              topic=topic, overwrite=overwrite,
                              progress=lambda done, total: progress.update(task, completed=done, total=total))
     _print_fit(fit, fit.scheme or scheme, out, as_json)
+
+
+def _detection_sign(text: Optional[str]) -> tuple:
+    """--detection-friction-sign KIND[:V] -> (kind, V rad/s or None)."""
+    if text is None:
+        return None, None
+    kind, _, v = text.partition(":")
+    return kind, (opt.parse_floats(v, 1, "--detection-friction-sign")[0] if v else None)
 
 
 def _bounds_of(thr) -> dict:
