@@ -10,7 +10,8 @@ build is not in this repository, so its numbers are fixed here). Allocations per
 from the C++ binary's counting operator new.
 
 The machine is shared: the C++ binary runs R times (each run: best of 5 rounds per observer)
-and the table gives the median over runs, with the load average before and after. With
+and the table gives the median over runs and the fastest run (the closest to a quiet machine),
+with the load average before and after. With
 --baseline (a bench_observers binary of an earlier build) the two binaries alternate, run by
 run, so that both see the same load.
 """
@@ -65,6 +66,7 @@ def cpp_numbers(repeats: int, baseline: str | None, reference: str | None,
     def summarise(rs: list[dict]) -> dict:
         names = rs[0]["us_per_step"]
         return {"us_per_step": {k: statistics.median(r["us_per_step"][k] for r in rs) for k in names},
+                "us_per_step_min": {k: min(r["us_per_step"][k] for r in rs) for k in names},
                 "us_per_step_runs": {k: [r["us_per_step"][k] for r in rs] for k in names},
                 "allocations_per_step": {k: max(r["allocations_per_step"][k] for r in rs) for k in names}}
 
@@ -128,6 +130,9 @@ def main() -> None:
     res = {
         "cpp_us_per_step": {k: cpp["us_per_step"][k] for k in KEYS},
         "cpp_us_per_step_runs": {k: cpp["us_per_step_runs"][k] for k in KEYS},
+        # The fastest run: the closest to a quiet machine, like the reference numbers.
+        "cpp_us_per_step_min": {k: cpp["us_per_step_min"][k] for k in KEYS},
+        "ratio_to_reference_min": {k: cpp["us_per_step_min"][k] / REFERENCE_US[k] for k in KEYS},
         "reference_us_per_step": REFERENCE_US,
         "ratio_to_reference": {k: cpp["us_per_step"][k] / REFERENCE_US[k] for k in KEYS},
         "repeats": args.repeats,
@@ -143,6 +148,7 @@ def main() -> None:
         res["baseline"] = {"binary": args.baseline,
                            "cpp_us_per_step": {k: base["us_per_step"][k] for k in KEYS},
                            "cpp_us_per_step_runs": {k: base["us_per_step_runs"][k] for k in KEYS},
+                           "cpp_us_per_step_min": {k: base["us_per_step_min"][k] for k in KEYS},
                            "ratio_to_reference": {k: base["us_per_step"][k] / REFERENCE_US[k] for k in KEYS},
                            "paired_ratio_current_over_baseline": {k: base["paired_ratio"][k] for k in KEYS}}
     if ref:
@@ -151,18 +157,19 @@ def main() -> None:
             "label": args.reference_label,
             "cpp_us_per_step": {k: ref["us_per_step"][k] for k in KEYS},
             "cpp_us_per_step_runs": {k: ref["us_per_step_runs"][k] for k in KEYS},
+            "cpp_us_per_step_min": {k: ref["us_per_step_min"][k] for k in KEYS},
             "paired_ratio_current_over_reference": {k: ref["paired_ratio"][k] for k in KEYS}}
     print(f"C++: median of {args.repeats} runs; load average (1/5/15 min) before "
           f"{'/'.join(f'{x:.2f}' for x in load['before'])}, after {'/'.join(f'{x:.2f}' for x in load['after'])}")
-    print(f"{'observer':<10} {'C++ us/step':>12} {'target':>7} {'ref us':>7} {'x ref':>6} {'Py step us':>11} "
-          f"{'batch samples/s':>16} {'allocs/step':>12}" + (f" {'baseline us':>12} {'x ref':>6} {'new/old':>8}" if base else ""))
+    print(f"{'observer':<10} {'C++ us/step':>12} {'fastest':>8} {'target':>7} {'ref us':>7} {'x ref':>6} {'fastest x ref':>13} {'Py step us':>11} "
+          f"{'batch samples/s':>16} {'allocs/step':>12}" + (f" {'baseline us':>12} {'fastest':>8} {'x ref':>6} {'new/old':>8}" if base else ""))
     for k in KEYS:
-        line = (f"{k:<10} {res['cpp_us_per_step'][k]:>12.3f} {TARGET[k]:>7.1f} {REFERENCE_US[k]:>7.2f} "
-                f"{res['ratio_to_reference'][k]:>6.3f} {step_us[k]:>11.2f} {batch[k]:>16,.0f} "
+        line = (f"{k:<10} {res['cpp_us_per_step'][k]:>12.3f} {res['cpp_us_per_step_min'][k]:>8.3f} {TARGET[k]:>7.1f} "
+                f"{REFERENCE_US[k]:>7.2f} {res['ratio_to_reference'][k]:>6.3f} {res['ratio_to_reference_min'][k]:>13.3f} {step_us[k]:>11.2f} {batch[k]:>16,.0f} "
                 f"{res['allocations_per_step'][k]:>12g}")
         if base:
             b = res["baseline"]
-            line += (f" {b['cpp_us_per_step'][k]:>12.3f} {b['ratio_to_reference'][k]:>6.3f} "
+            line += (f" {b['cpp_us_per_step'][k]:>12.3f} {b['cpp_us_per_step_min'][k]:>8.3f} {b['ratio_to_reference'][k]:>6.3f} "
                      f"{b['paired_ratio_current_over_baseline'][k]:>8.3f}")
         print(line)
     for k, v in res["cpp_extra_us_per_step"].items():
@@ -170,7 +177,8 @@ def main() -> None:
     if ref:
         r = res["reference_side_by_side"]
         print("reference binary, alternated: " + ", ".join(
-            f"{k} {r['cpp_us_per_step'][k]:.3f} us (mbcd/ref {r['paired_ratio_current_over_reference'][k]:.3f})"
+            f"{k} {r['cpp_us_per_step'][k]:.3f} us, fastest {r['cpp_us_per_step_min'][k]:.3f} "
+            f"(mbcd/ref {r['paired_ratio_current_over_reference'][k]:.3f})"
             for k in KEYS))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
