@@ -318,21 +318,21 @@ def test_export_cpp_carries_the_detection_friction_sign(d, tmp_path):
     same friction as `mbcd detect`; a per-joint velocity the file cannot hold is refused."""
     from mbcd.io.control_files import SIGN_KEYS
 
-    if not (d / "ss_friction.json").exists():
-        pytest.skip("needs the file of test_detection_friction_sign_is_stored_with_the_thresholds_and_applied_by_detect")
 
     def sign_line(params):
         (ln,) = [ln for ln in params.read_text().splitlines() if ln.startswith(SIGN_KEYS["smooth"] + " ")]
         return float(ln.split()[1])
 
-    mbcd("export-cpp", "--model", d / "model.json", "--thresholds", d / "ss_friction.json", "--out-dir", tmp_path)
+    mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "standstill", "--data", d / "free1.csv",
+         d / "hold1.csv", d / "hold2.csv", "--detection-friction-sign", "smooth:0.05", "--out", tmp_path / "sf.json")
+    mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "sf.json", "--out-dir", tmp_path)
     own = tmp_path / "own"
     own.mkdir()
     mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "standstill", "--data", d / "free1.csv",
          d / "hold1.csv", d / "hold2.csv", "--out", own / "thr.json")
     mbcd("export-cpp", "--model", d / "model.json", "--thresholds", own / "thr.json", "--out-dir", own)
     assert sign_line(tmp_path / "params.txt") == 0.05 and sign_line(own / "params.txt") == pytest.approx(0.01)
-    f = json.loads((d / "ss_friction.json").read_text())
+    f = json.loads((tmp_path / "sf.json").read_text())
     f["observer"]["tuning"]["friction_sign_velocity"] = [0.05, 0.05, 0.02, 0.05, 0.05, 0.05]
     (tmp_path / "per_joint.json").write_text(json.dumps(f))
     (tmp_path / "x").mkdir()
@@ -351,3 +351,15 @@ def test_detection_friction_sign_from_the_cli(d, tmp_path):
     p = mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--data", d / "free1.csv",
              "--detection-friction-sign", "stribeck", "--out", tmp_path / "u.json", check=False)
     _one_line_error(p, "detection friction sign 'stribeck'")
+
+
+def test_export_cpp_creates_a_missing_out_dir(d, tmp_path):
+    mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "static", "--data", d / "free1.csv",
+         "--out", tmp_path / "s.json")
+    out = tmp_path / "new" / "cfg"
+    mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "s.json", "--out-dir", out)
+    assert (out / "params.txt").is_file() and (out / "thresholds.txt").is_file()
+    (tmp_path / "afile").write_text("x")
+    p = mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "s.json", "--out-dir",
+             tmp_path / "afile", check=False)
+    _one_line_error(p, "expected a directory")

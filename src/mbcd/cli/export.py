@@ -73,7 +73,7 @@ def export_cpp(
     thresholds: Path = typer.Option(..., "--thresholds", help="thresholds of momentum-observer channels (mbcd "
                                     "thresholds): static, time-varying, friction-aware or standstill, or "
                                     "several of them (multi)"),
-    out_dir: Path = typer.Option(..., "--out-dir", help="directory for params.txt and thresholds.txt"),
+    out_dir: Path = typer.Option(..., "--out-dir", help="directory for params.txt and thresholds.txt (created if missing)"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:

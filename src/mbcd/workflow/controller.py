@@ -204,10 +204,14 @@ def export_controller(model: Path, thresholds: Path, out_dir: Path, *, overwrite
     from ..io.atomic import check_writable
 
     params, thr_txt = out_dir / "params.txt", out_dir / "thresholds.txt"
-    for path in (params, thr_txt):
-        check_writable(path, overwrite)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError("--out-dir is a file; expected a directory (created if missing)", file=out_dir)
+    if out_dir.is_dir():
+        for path in (params, thr_txt):
+            check_writable(path, overwrite)
     im = IdentifiedModel.from_json(model)
     ex = controller_export(im, load_thresholds(thresholds), model_file=model, thresholds_file=thresholds)
+    out_dir.mkdir(parents=True, exist_ok=True)  # after every check: a refused export creates nothing
     write_controller_files(ex, params, thr_txt, comments=[f"from {model.name} and {thresholds.name} "
                                                           "(mbcd export-cpp)"], overwrite=overwrite)
     command = f"collision_monitor {im.robot_source or im.robot_name + '.urdf'} {thr_txt} RUN.csv --params {params}"
