@@ -78,13 +78,16 @@ def run_of(obs, log, k1, K, name):
     return Run(td[sl], log.t[sl], log.qd[sl], qdd[sl], source=name), command_signal(log, K)[sl]
 
 
-def fit(scheme, runs, cmds, fc, settle):
+def fit(scheme, runs, cmds, fc, settle, creep=None):
+    """``creep``: the standstill fit's creep_factor (None: the library default; 0: off)."""
     rs = list(runs)
     if scheme == "static":
         return StaticThresholds.fit(rs, margin=0.1)
     if scheme == "friction-aware":
         return TimeVaryingThresholds.fit_friction_aware(rs, fc, margin=0.1)
     fa = {"false_alarm_rate": 1.0} if scheme.endswith("R=1/h") else {}
+    if creep is not None:
+        fa["creep_factor"] = creep
     return StandstillThresholds.fit(rs, fc, commands=list(cmds), settling_time=settle, **fa)  # its default margin
 
 
@@ -93,16 +96,22 @@ def detect(thr, run, cmd, rearm=True):
     return thr.detect(run.tau_d, run.t, qd=run.qd, qdd=run.qdd, rearm=rearm, **kw)
 
 
-def loro(runs: dict, fc, settle, schemes=SCHEMES) -> dict:
-    """scheme -> {run: [event times from the run start, s]} with thresholds fitted on the others."""
+def loro(runs: dict, fc, settle, schemes=SCHEMES, creep=None, capture=None) -> dict:
+    """scheme -> {run: [event times from the run start, s]} with thresholds fitted on the others.
+    ``capture``: a dict, filled with {run: s from the run start when the standstill detector first
+    captured its baseline (None: never)} (the start-up settling, with or without the creep rule)."""
     out = {s: {} for s in schemes}
     names = list(runs)
     for n in names:
         others = [runs[m] for m in names if m != n]
         for s in schemes:
-            thr = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle)
+            thr = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle, creep)
             r, c = runs[n]
             out[s][n] = [round(float(e.time - r.t[0]), 3) for e in detect(thr, r, c).events]
+            if capture is not None and s == "standstill":
+                mode = thr.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
+                k = np.flatnonzero(mode == 2)
+                capture[n] = None if not k.size else round(float(r.t[k[0]] - r.t[0]), 3)
     return out
 
 
@@ -145,7 +154,8 @@ def _pulse(t, t0, amp, rise):
     return amp * f
 
 
-def sensitivity(runs_logs: dict, runs: dict, obs, K, fc, settle, schemes=("static", "friction-aware", "standstill")) -> dict:
+def sensitivity(runs_logs: dict, runs: dict, obs, K, fc, settle, schemes=("static", "friction-aware", "standstill"),
+                creep=None) -> dict:
     """scheme -> {"rest"|"moving": {joint: {amp: [delays ms or None]}}, "smallest_within_100ms": ...}."""
     cases = {"rest": [(f"p{k}", 5.0) for k in range(1, 6)],
              "moving": [(n, tt) for n in ("12-40sec_12harm", "12-50sec_12harm") for tt in (10.0, 25.0, 40.0)]}
@@ -165,7 +175,8 @@ def sensitivity(runs_logs: dict, runs: dict, obs, K, fc, settle, schemes=("stati
                         for n, tt in lst:
                             if n not in thr_cache:
                                 others = [runs[m] for m in names if m != n]
-                                thr_cache[n] = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle)
+                                thr_cache[n] = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle,
+                                                   creep)
                             log, k1 = runs_logs[n]
                             t_on = log.t[0] + tt
                             cur = log.current.copy()

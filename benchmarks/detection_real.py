@@ -286,16 +286,23 @@ def main(argv=None) -> dict:
                     help="only compare detection-time friction signs of the observer (issue 11) on the "
                          "standstill scheme, momentum L=40/s: model, dead_band, dead_band:V, smooth:V, exact "
                          "(V rad/s); writes --json (default benchmarks/results/detection_real_friction.json)")
-    ap.add_argument("--gain", type=float, default=40.0, help="momentum gain L (1/s) of --friction")
+    ap.add_argument("--creep", nargs="+", type=float, metavar="F",
+                    help="only compare creep factors of the standstill scheme (issue 11; the creep velocity in "
+                         "units of the settled arm's velocity-noise ceiling, 0: no creep rule), momentum L=--gain, "
+                         "the model's friction sign; writes --json (default "
+                         "benchmarks/results/detection_real_creep.json)")
+    ap.add_argument("--gain", type=float, default=40.0, help="momentum gain L (1/s) of --friction and --creep")
     args = ap.parse_args(argv)
     if args.friction:
         return friction_main(args)
+    if args.creep:
+        return creep_main(args)
     if args.print_json:
         import json
 
         payload = json.loads(Path(args.print_json).read_text())
-        if "variants" in payload:  # a --friction results file
-            print_friction(payload["variants"])
+        if "variants" in payload:  # a --friction or --creep results file
+            print_friction(payload["variants"], label=payload.get("label", "friction sign at detection"))
         else:
             print_tables(payload)
         return payload
@@ -328,13 +335,14 @@ def main(argv=None) -> dict:
     return payload
 
 
-def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None) -> dict:
+def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None, creep=None) -> dict:
     """Issue 11: leave-one-run-out false alarms over every shared free run, the real pushes of
     push_pose_2 against onsets labelled from the current, and semi-synthetic torque pulses
     (benchmarks/_real_standstill.py) for the momentum observer with ``gain`` L (1/s), its
     friction evaluated with the detection-time sign ``friction`` (_real_standstill.friction_robot;
     "model": the identified sign). ``schemes``: a subset of _real_standstill.SCHEMES (default all;
-    the sensitivity covers static / friction-aware / standstill among them)."""
+    the sensitivity covers static / friction-aware / standstill among them). ``creep``: the
+    standstill fits' creep_factor (None: the library default; 0: no creep rule)."""
     import _real_standstill as rs
 
     schemes = tuple(schemes or rs.SCHEMES)
@@ -344,21 +352,24 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
     settle = obs.settling_time
     fc = model.friction["fc"]
     runs = {n: rs.run_of(obs, log, k1, K, n) for n, (log, k1) in logs.items()}
-    loro = rs.loro(runs, fc, settle, schemes)
+    capture = {}
+    loro = rs.loro(runs, fc, settle, schemes, creep, capture)
     allr = list(runs.values())
-    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle) for s in schemes}
+    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle, creep) for s in schemes}
     e38_runs = {n: rs.run_of(None, log, k1, K, n)[0] for n, (log, k1) in logs.items()}
     eq38 = StaticThresholds.fit(list(e38_runs.values()), margin=0.1)
     push = rs.pushes(DATA, K, obs, thr, eq38)
     sens = rs.sensitivity(logs, runs, obs, K, fc, settle,
-                          schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes])
+                          schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes], creep=creep)
     st = thr["standstill"]
     return {"observer": f"momentum L={gain:g}/s", "friction_sign": friction, "friction_keys": fkeys,
             "runs": list(runs), "loro_false_alarms": loro, "push_pose_2": push,
             "sensitivity": sens, "rest_bound": st.rest_bound.tolist(),
             "command_tolerance": None if st.command_tolerance is None else st.command_tolerance.tolist(),
             "settle_time": st.settle_time, "startup_time": st.startup_time,
-            "rest_seconds": st.fit_info["rest_seconds"]}
+            "creep_factor": st.fit_info.get("creep_factor"),
+            "creep_velocity": None if st.creep_velocity is None else st.creep_velocity.tolist(),
+            "loro_first_capture_s": capture, "rest_seconds": st.fit_info["rest_seconds"]}
 
 
 def friction_main(args) -> dict:
@@ -388,17 +399,46 @@ def friction_main(args) -> dict:
     return payload
 
 
-def print_friction(parts: dict, header: bool = True, flush: bool = False) -> None:
-    """One row per detection-time friction sign: v (rad/s), rest band, LORO false alarms,
-    push_pose_2 delays, and the smallest semi-synthetic pulse found within 100 ms."""
+def creep_main(args) -> dict:
+    """--creep: the standstill scheme with each creep factor (one model, the same logs); prints
+    one row per factor and writes the JSON."""
+    import _real_standstill as rs
+
+    if not DATA.is_dir():
+        sys.exit(f"skipped: {DATA} not found")
+    t0 = time.perf_counter()
+    model = identified_model()
+    logs = rs.load(DATA, K)
+    parts = {}
+    for f in args.creep:
+        t1 = time.perf_counter()
+        key = "off" if f == 0 else f"{f:g}"
+        parts[key] = standstill_part(model, args.gain, "model", schemes=("standstill",), logs=logs, creep=f)
+        parts[key]["seconds"] = time.perf_counter() - t1
+        print_friction({key: parts[key]}, header=not len(parts) - 1, flush=True, label="creep factor")
+    payload = {"benchmark": "detection_real --creep", "label": "creep factor", "machine": machine(),
+               "seconds": time.perf_counter() - t0, "observer": f"momentum L={args.gain:g}/s", "scheme": "standstill",
+               "drive_gains": K.tolist(), "model": {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign},
+               "variants": parts}
+    path = args.json or str(Path(__file__).resolve().parent / "results" / "detection_real_creep.json")
+    print(f"\n{payload['seconds']:.0f} s")
+    write_json(path, payload)
+    return payload
+
+
+def print_friction(parts: dict, header: bool = True, flush: bool = False,
+                   label: str = "friction sign at detection") -> None:
+    """One row per detection-time friction sign (or creep factor, ``label``): v (rad/s; the
+    friction sign's, or the creep velocity), rest band, LORO false alarms, push_pose_2 delays,
+    and the smallest semi-synthetic pulse found within 100 ms."""
     if header:
-        print("| friction sign at detection | v, 1e-4 rad/s (joints 1-6) | rest band N*m | LORO false alarms "
+        print(f"| {label} | v, 1e-4 rad/s (joints 1-6) | rest band N*m | LORO false alarms "
               "(runs) | push_pose_2 delay ms, pushes 1-6 | events before onset | smallest pulse within 100 ms "
               "at rest, rise 0.05 s / 0.3 s, N*m | in motion |")
         print("|---|---|---|---|---|---|---|---|")
     for v, p in parts.items():
         keys = p.get("friction_keys") or {}
-        vel = keys.get("friction_sign_velocity")
+        vel = p.get("creep_velocity") if label == "creep factor" else keys.get("friction_sign_velocity")
         vtxt = "-" if vel is None else " ".join(f"{1e4 * x:.1f}" for x in np.broadcast_to(vel, (6,)))
         fa = p["loro_false_alarms"]["standstill"]
         bad = ", ".join(f"{n} ({len(e)})" for n, e in fa.items() if e)

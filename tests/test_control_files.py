@@ -139,3 +139,46 @@ def test_threshold_file_version_3_holds_several_channels_and_one_command(tmp_pat
     with pytest.raises(InputError, match="drive gains"):
         write_multi_file(tmp_path / "bad.txt", [st], command_drive_gains=K)
     assert not (tmp_path / "bad.txt").exists()
+
+
+def test_standstill_creep_velocity_row_round_trips_and_is_absent_when_off(tmp_path):
+    """The creep rule's creep_velocity (issue 11) in version 2 and 3 files: written exactly when
+    present (inf = off for that joint), no row when the rule is off (the file reads as before),
+    negative or NaN values refused."""
+    lo, up = -np.arange(1.0, 7.0), np.arange(1.0, 7.0)
+    coef = np.zeros((3, 6))
+    kw = dict(reversal_velocity=0.05, rest_bound=np.full(6, 0.7), rest_velocity=0.01, settle_time=1.0,
+              startup_time=0.225, baseline_time=0.05, drift_time=1.0, drift_gate=0.8)
+    v = np.array([3e-4, 3.6e-5, 4.5e-4, 4.5e-4, 0.0, np.inf])
+    write_standstill_file(tmp_path / "c.txt", lo, up, coef, coef, creep_velocity=v, **kw)
+    k = read_keyed_file(tmp_path / "c.txt")
+    assert k["creep_velocity"] == v.tolist() and k["version"] == [2.0]
+    write_standstill_file(tmp_path / "n.txt", lo, up, coef, coef, **kw)
+    assert "creep_velocity" not in read_keyed_file(tmp_path / "n.txt")
+    ss = ChannelRows("standstill", standstill_rows(None, lo, up, coef, coef, creep_velocity=v, **kw), 1, 40.0)
+    write_multi_file(tmp_path / "m.txt", [ss, ChannelRows("static", static_rows(None, lo, up), 1, 5.0)])
+    _, blocks = read_channel_file(tmp_path / "m.txt")
+    assert blocks[0]["creep_velocity"] == v.tolist() and "creep_velocity" not in blocks[1]
+    for bad, what in ((-1e-4, "-0.0001"), (np.nan, "nan")):
+        w = v.copy()
+        w[2] = bad
+        with pytest.raises(InputError, match=f"creep_velocity of joint 3 is {what}"):
+            write_standstill_file(tmp_path / "bad.txt", lo, up, coef, coef, creep_velocity=w, **kw)
+    assert not (tmp_path / "bad.txt").exists()
+
+
+def test_export_cpp_writes_the_fitted_creep_velocity(tmp_path):
+    """export-cpp's channel rows of fitted standstill thresholds carry their creep velocity,
+    and none for thresholds without it (an old JSON file)."""
+    from mbcd.detection.standstill import StandstillThresholds
+    from mbcd.workflow.controller import _channel_rows
+
+    z = np.zeros((3, 2))
+    motion = TimeVaryingThresholds([-5.0, -5.0], [5.0, 5.0], z, z)
+    for creep in ([3e-4, 4.5e-4], None):
+        thr = StandstillThresholds(motion, [0.7, 0.4], startup_time=0.225, creep_velocity=creep)
+        rows = dict(_channel_rows(thr, 40.0, "momentum", tmp_path / "t.txt")[0].rows)
+        if creep is None:
+            assert "creep_velocity" not in rows
+        else:
+            assert rows["creep_velocity"].tolist() == creep

@@ -254,3 +254,109 @@ def test_friction_robot_applies_the_sign_to_a_copy_and_the_observer_uses_it():
     assert np.all(np.abs(ratio - 1) < 0.25) and 0.85 < ratio.mean() < 1.05, ratio
     with pytest.raises(InputError, match="friction sign"):
         friction_robot(r, {"friction_sign": "stribeck"})
+
+
+# -- the creep rule (issue 11: settled means the arm has stopped creeping) ---------------------
+def _quantised_rest_noise(r, seed, quantum=1e-4):
+    """qd of ``r`` with a quantised velocity's rest noise: +-1 quantum on ~10 % of the samples,
+    one 2-quantum reading at 5 s (the largest), as the UR's qd at settled rest."""
+    rng = np.random.default_rng(200 + seed)
+    qd = r.qd.copy()
+    hit = rng.random(qd.shape) < 0.1
+    qd[hit] += quantum * rng.choice([-1.0, 1.0], size=int(hit.sum()))
+    qd[int(round(5.0 / DT)), 0] = 2 * quantum
+    return Run(r.tau_d, r.t, qd, r.qdd, source=r.source)
+
+
+def _creeping_start(seed, rate=6.0, creep_end=0.6, push=None):
+    """A held-out run that starts while the arm still relaxes: joint 1 creeps at 8e-4 rad/s
+    (below rest_velocity 0.01) for ``creep_end`` s while its estimate rises by ``rate`` N*m/s
+    from 5 N*m, then holds."""
+    r, c = _run(seed, hold=(5.0, -1.0), push=push)
+    x, qd = r.tau_d.copy(), _quantised_rest_noise(r, seed).qd
+    x[:, 0] += rate * np.minimum(r.t, creep_end) * (r.t < 8.0)  # the hold before the motion at 8 s
+    qd[r.t < creep_end, 0] = 8e-4
+    return Run(x, r.t, qd, r.qdd, source=r.source), c
+
+
+def test_creep_velocity_fitted_from_the_settled_rest_velocity():
+    from mbcd.detection.standstill import DEFAULT_CREEP_FACTOR, creep_velocity_from_noise
+
+    runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(4))]
+    thr = _fit(runs)
+    # the settled arm's ceiling over the settled rest samples by construction (1 s after the
+    # start until the command ramps at 7.98 s, 1 s after the motion ends at 10 s): the larger of
+    # 5 x the RMS (~1.6e-4: 10 % of the samples read one quantum) and the largest reading (2e-4
+    # on joint 1); creep velocity = 1.5 x that
+    t = runs[0][0].t
+    mask = ((t >= 1.0) & (t < 7.98 - 1e-9)) | (t >= 11.0)
+    Q = np.vstack([r.qd[mask] for r, _ in runs])
+    ceiling = np.maximum(5 * np.sqrt(np.mean(Q ** 2, axis=0)), np.abs(Q).max(axis=0))
+    assert ceiling[0] == 2e-4 and 1.4e-4 < ceiling[1] < 1.8e-4
+    assert thr.uses_creep and thr.fit_info["creep_factor"] == DEFAULT_CREEP_FACTOR
+    np.testing.assert_allclose(thr.creep_velocity, DEFAULT_CREEP_FACTOR * ceiling, rtol=0.02)
+    off = _fit(runs, creep_factor=None)
+    assert off.creep_velocity is None and not off.uses_creep and off.fit_info["creep_factor"] is None
+    # a joint that read exactly 0 at every settled sample takes the other joints' ceiling; the cap
+    stats = {"rms": np.array([1e-5, 0.0]), "max": np.array([3e-4, 0.0]), "seconds": 10.0}
+    np.testing.assert_allclose(creep_velocity_from_noise(stats, 2.0), [6e-4, 6e-4])
+    np.testing.assert_allclose(creep_velocity_from_noise(stats, 100.0, rest_velocity=0.01), [5e-3, 5e-3])
+    assert creep_velocity_from_noise(stats, 0) is None and creep_velocity_from_noise({**stats, "seconds": 0}) is None
+    # the runs' velocity reads exactly 0 at rest (no evidence of the noise): no creep rule
+    assert _fit([_run(k) for k in range(3)]).creep_velocity is None
+
+
+def test_creep_at_start_delays_the_baseline_and_removes_the_false_alarm():
+    """A log that starts while the arm still creeps: without the rule the baseline is captured
+    startup_time s after the start, mid-relaxation, and the relaxation crosses the rest band; with
+    it the baseline waits until the creep stops and a later push is still found at its onset."""
+    runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(4))]
+    with_creep, without = _fit(runs), _fit(runs, creep_factor=None)
+    np.testing.assert_allclose(with_creep.rest_bound, without.rest_bound, rtol=0.05)  # no creep in the fit runs
+    r, c = _creeping_start(30)
+    early = without.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True)
+    assert early.detected and early.first_time < 1.0  # the 3.6 N*m relaxation after a baseline at 0.35 s
+    assert not with_creep.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).detected
+    mode = with_creep.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
+    first_rest = r.t[np.flatnonzero(mode == 2)[0]]
+    # settled startup_time (0.25 + 0.1 s) after the last creeping sample (0.59 s)
+    assert first_rest == pytest.approx(0.59 + with_creep.startup_time, abs=DT + 1e-9)
+    # a creep-free start captures at startup_time, as without the rule
+    r0, c0 = runs[0]
+    m0 = with_creep.trace(r0.tau_d, r0.t, qd=r0.qd, qdd=r0.qdd, command=c0)[3]
+    m1 = without.trace(r0.tau_d, r0.t, qd=r0.qd, qdd=r0.qdd, command=c0)[3]
+    assert np.flatnonzero(m0 == 2)[0] == np.flatnonzero(m1 == 2)[0]
+    # a 3 N*m push at 15 s, after the creeping start: found at its onset
+    r, c = _creeping_start(31, push=(15.0, 0, 3.0, 0.3))
+    res = with_creep.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)
+    assert res.detected and 15.0 <= res.first_time <= 15.2
+
+
+def test_creep_velocity_json_round_trip_and_old_files_read_as_off(tmp_path):
+    import json
+
+    runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(3))]
+    thr = _fit(runs)
+    p = tmp_path / "thr.json"
+    thr.to_json(p)
+    back = load_thresholds(p)
+    np.testing.assert_array_equal(back.creep_velocity, thr.creep_velocity)
+    r, c = _creeping_start(40)
+    a = thr.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True)
+    assert [e.time for e in a.events] == [e.time for e in back.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c,
+                                                                      rearm=True).events]
+    # a file written before the rule (no creep_velocity key) loads with the rule off
+    d = json.loads(p.read_text())
+    del d["creep_velocity"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(d))
+    o = load_thresholds(old)
+    assert o.creep_velocity is None and not o.uses_creep
+    off = StandstillThresholds(thr.motion, thr.rest_bound, command_tolerance=thr.command_tolerance,
+                               settle_time=thr.settle_time, startup_time=thr.startup_time,
+                               min_duration=thr.min_duration)
+    ev_old = o.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events
+    ev_off = off.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events
+    assert [e.time for e in ev_old] == [e.time for e in ev_off] and ev_old  # the creeping start's alarm
+    with pytest.raises(InputError, match="creep_velocity"):
+        StandstillThresholds(thr.motion, thr.rest_bound, creep_velocity=[-1e-4, 1e-4])

@@ -2,10 +2,14 @@
 // phases. Start-up settling, the rest band around the settled baseline, a new baseline at
 // every stop, a command change that ends the rest before tau_d moves, a slow drift tracked
 // while a slow push is not absorbed, the equivalence with the time-varying detector when it is
-// never at rest, and no heap allocation in step().
+// never at rest, the creep rule (a baseline is not captured while the arm still creeps; a
+// creep-free start and a config without creep velocities behave as before), and no heap
+// allocation in step().
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <vector>
 
 #include "alloc_counter.hpp"
@@ -191,16 +195,111 @@ void test_non_finite_and_batch() {
   CHECK_NEAR(b(59, 0), 4.0, 1e-12);
 }
 
+// The creep rule (settled = stopped creeping). Joint 1 creeps at 5e-4 rad/s (below
+// rest_velocity 0.01, above its creep velocity 3e-4) for the first 0.6 s while its estimate
+// relaxes by 3 N*m/s (7.0 -> 8.8 N*m), then holds; a 1.5 N*m push at 1.5 s.
+constexpr double kCreep = 3e-4, kCreepEnd = 0.6;
+
+double creep_tau(double t) { return 7.0 + 3.0 * std::min(t, kCreepEnd) + (t >= 1.5 ? 1.5 : 0.0); }
+
+void test_startup_creep_delays_capture() {
+  mbcd::StandstillConfig c = make_config();
+  c.creep_velocity = Eigen::Vector2d(kCreep, kCreep);
+  mbcd::StandstillDetector with(c), without(make_config());
+  Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
+  int fired_with = -1, fired_without = -1;
+  for (int k = 0; k < 200; ++k) {
+    const double t = k * kDt;
+    x << creep_tau(t), -3.0;
+    qd << (t < kCreepEnd - 1e-9 ? 5e-4 : (k % 2 ? 2e-4 : -1e-4)), 0.0;  // then noise below kCreep
+    if (with.step(x, qd, qdd, t) == DetectionStatus::kDetected && fired_with < 0) fired_with = k;
+    if (without.step(x, qd, qdd, t) == DetectionStatus::kDetected && fired_without < 0) fired_without = k;
+    // the settle timer restarts at every creeping sample (the last one: k = 59), then 0.2 s
+    if (k < 79) CHECK(with.mode() == StandstillMode::kSettling);
+    if (k >= 80 && k < 150) CHECK(with.mode() == StandstillMode::kRest);
+    if (k == 21) CHECK(without.mode() == StandstillMode::kRest);  // captured at startup_time, mid-creep
+    if (k == 100) {
+      CHECK_NEAR(with.baseline()[0], 8.8, 0.01);  // the relaxed value (the low-pass lag has decayed)
+      CHECK_NEAR(with.settle_start(), 0.59, 1e-9);
+    }
+  }
+  // without the rule the baseline (~7.45 N*m at 0.2 s) is left behind by the creep: a false alarm
+  // before the push; with it the push (1.5 N*m above the relaxed hold) is the first event, at once
+  CHECK(fired_without >= 0 && fired_without < 150);
+  CHECK(fired_with == 150);
+}
+
+// No creep (the velocity noise of a settled arm stays below the creep velocity): capture at
+// startup_time as before, bounds and status identical to the detector without the rule. Once
+// at rest, a deflection slower than rest_velocity (a push) does not end or restart the rest.
+void test_creep_free_start_and_rest_unchanged() {
+  mbcd::StandstillConfig c = make_config();
+  c.creep_velocity = Eigen::Vector2d(kCreep, kCreep);
+  mbcd::StandstillDetector with(c), without(make_config());
+  Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
+  bool same = true;
+  for (int k = 0; k < 200; ++k) {
+    const double t = k * kDt;
+    x << 7.0 + (t >= 1.0 ? 1.5 : 0.0), -3.0;
+    // noise below the creep velocity, then from 1.0 s the push deflects joint 1 at 5e-3 rad/s
+    qd << (t >= 1.0 ? 5e-3 : (k % 3 ? 2.5e-4 : -2e-4)), (k % 2 ? 1e-4 : 0.0);
+    const DetectionStatus a = with.step(x, qd, qdd, t), b = without.step(x, qd, qdd, t);
+    same = same && a == b && with.mode() == without.mode() && with.upper() == without.upper() &&
+           with.lower() == without.lower();
+    if (k < 20) CHECK(with.mode() == StandstillMode::kSettling);
+    if (k >= 21) CHECK(with.mode() == StandstillMode::kRest);  // startup_time 0.2 s, as before
+  }
+  CHECK(same);
+  CHECK(with.event().sample == 100);
+}
+
+// A config without creep velocities (empty, as every file written before the rule) and one
+// with every joint off (0 or +inf) behave exactly as before, creep or not; validation.
+void test_creep_off_is_the_old_detector() {
+  mbcd::StandstillConfig off = make_config();
+  off.creep_velocity = Eigen::Vector2d(0.0, std::numeric_limits<double>::infinity());
+  CHECK(!off.uses_creep() && !make_config().uses_creep());
+  mbcd::StandstillDetector a(make_config()), b(off);
+  Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
+  bool same = true;
+  for (int k = 0; k < 400; ++k) {
+    const double t = k * kDt;
+    const bool moving = (t >= 2.0 && t < 2.5);
+    x << creep_tau(t) + (moving ? 5.0 : 0.0), -3.0 + 0.5 * std::sin(0.3 * k);
+    qd << (moving ? 0.5 : (t < kCreepEnd || (t >= 2.5 && t < 3.0) ? 5e-4 : 0.0)), 0.0;
+    const DetectionStatus sa = a.step(x, qd, qdd, t), sb = b.step(x, qd, qdd, t);
+    same = same && sa == sb && a.mode() == b.mode() && a.upper() == b.upper() && a.lower() == b.lower();
+    if (k % 120 == 119) {
+      a.reset();
+      b.reset();
+    }
+  }
+  CHECK(same);
+  for (const auto& bad : {Eigen::VectorXd::Constant(2, -1e-4), Eigen::VectorXd::Constant(3, 1e-4),
+                          Eigen::VectorXd::Constant(2, std::numeric_limits<double>::quiet_NaN())}) {
+    mbcd::StandstillConfig c = make_config();
+    c.creep_velocity = bad;
+    bool threw = false;
+    try {
+      mbcd::StandstillDetector d(c);
+    } catch (const std::invalid_argument&) {
+      threw = true;
+    }
+    CHECK(threw);
+  }
+}
+
 void test_no_allocation() {
   mbcd::StandstillConfig c = make_config();
   c.command_tolerance = Eigen::Vector2d(0.1, 0.1);
   c.drift_time = 3.0;
+  c.creep_velocity = Eigen::Vector2d(3e-4, 3e-4);
   mbcd::StandstillDetector det(c);
   Eigen::Vector2d x, qd, qdd(0.0, 0.0), cmd;
   const long long before = mbcd_test::allocations();
   for (int k = 0; k < 2000; ++k) {
     x << std::sin(0.05 * k), (k % 300 == 0 ? 10.0 : 0.0);
-    qd << ((k / 400) % 2 ? 0.2 : 0.0), 0.0;
+    qd << ((k / 400) % 2 ? 0.2 : (k % 7 ? 0.0 : 5e-4)), 0.0;
     cmd << (k / 700) * 1.0, 0.0;
     det.step(x, qd, qdd, cmd, k * kDt);
     if (k % 500 == 499) det.reset();
@@ -217,6 +316,9 @@ int main() {
   test_drift_tracked_slow_push_not_absorbed();
   test_equals_time_varying();
   test_non_finite_and_batch();
+  test_startup_creep_delays_capture();
+  test_creep_free_start_and_rest_unchanged();
+  test_creep_off_is_the_old_detector();
   test_no_allocation();
   return mbcd_test::finish("test_standstill");
 }

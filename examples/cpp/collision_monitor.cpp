@@ -178,6 +178,8 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     c.drift_time = scalar(f, "drift_time", path);
     c.drift_gate = scalar(f, "drift_gate", path);
     if (f.count("command_tolerance")) c.command_tolerance = to_vector(one(f, "command_tolerance", path, N));
+    // absent (a file written before the creep rule): off, the detector behaves as before
+    if (f.count("creep_velocity")) c.creep_velocity = to_vector(one(f, "creep_velocity", path, N));
   }
   try {
     c.validate();

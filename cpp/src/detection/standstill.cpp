@@ -48,12 +48,26 @@ void StandstillConfig::validate() const {
     require(command_tolerance[i] > 0 && !std::isnan(command_tolerance[i]),
             "command_tolerance of joint " + std::to_string(i + 1) + " must be > 0");
   }
+  require(creep_velocity.size() == 0 || creep_velocity.size() == n,
+          "creep_velocity has " + std::to_string(creep_velocity.size()) + " entries; expected 0 or " +
+              std::to_string(n));
+  for (int i = 0; i < creep_velocity.size(); ++i) {
+    require(creep_velocity[i] >= 0 && !std::isnan(creep_velocity[i]),
+            "creep_velocity of joint " + std::to_string(i + 1) + " is " + std::to_string(creep_velocity[i]) +
+                " rad/s; expected >= 0 (0 or +inf: off)");
+  }
   require(std::isfinite(settle_time) && settle_time >= 0, "settle_time must be a finite number >= 0 s");
   require(std::isfinite(startup_time), "startup_time must be finite (s; < 0: settle_time)");
   require(std::isfinite(baseline_time) && baseline_time > 0, "baseline_time must be a finite number > 0 s");
   require(drift_time > 0 && !std::isnan(drift_time), "drift_time must be > 0 s (+inf: no drift tracking)");
   require(drift_gate >= 0 && drift_gate <= 1, "drift_gate must be within [0, 1]");
   require(min_duration >= 1, "min_duration must be >= 1 sample");
+}
+
+bool StandstillConfig::uses_creep() const noexcept {
+  for (int i = 0; i < creep_velocity.size(); ++i)
+    if (creep_velocity[i] > 0 && std::isfinite(creep_velocity[i])) return true;
+  return false;
 }
 
 StandstillDetector::StandstillDetector(StandstillConfig config)
@@ -128,6 +142,15 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
   } else if (mode_ == StandstillMode::kSettling) {
     const double a = std::min(1.0, dt / config_.baseline_time);
     baseline_ += a * (tau_d - baseline_);
+    // still creeping (slower than rest_velocity, faster than a settled arm's noise): the
+    // estimate still relaxes with it, so the settle period starts over
+    for (int i = 0; i < config_.creep_velocity.size(); ++i) {
+      const double vc = config_.creep_velocity[i];
+      if (vc > 0 && std::isfinite(vc) && std::abs(qd[i]) > vc) {
+        rest_start_ = t;
+        break;
+      }
+    }
     if (t - rest_start_ >= settle_) mode_ = StandstillMode::kRest;
   } else {  // at rest: follow a slow drift while tau_d stays near the baseline
     if (std::isfinite(config_.drift_time)) {

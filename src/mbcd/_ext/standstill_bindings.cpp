@@ -59,11 +59,13 @@ void bind_standstill(nb::module_& m) {
       "Standstill-aware detector: the motion bounds of a TimeVaryingThresholdDetector while the arm moves "
       "or settles, and at rest the band baseline +- rest_bound (N*m) around the estimate captured after "
       "settle_time s at rest (a push changes tau_d from its held value). Rest: every |qd| <= rest_velocity "
-      "rad/s and the command within command_tolerance of its value at rest entry.")
+      "rad/s and the command within command_tolerance of its value at rest entry. While settling, any "
+      "|qd_i| > creep_velocity_i (rad/s; None, 0 or inf: off) restarts the settle timer.")
       .def("__init__",
            [](mbcd::StandstillDetector* self, const mbcd::TimeVaryingThresholdDetector& motion,
               const Eigen::VectorXd& rest_bound, double rest_velocity, const OptVec& command_tolerance,
-              double settle_time, double startup_time, double baseline_time, double drift_time, double drift_gate, int min_duration) {
+              double settle_time, double startup_time, double baseline_time, double drift_time, double drift_gate, int min_duration,
+              const OptVec& creep_velocity) {
              mbcd::StandstillConfig c;
              c.motion = motion.config();
              c.rest_bound = rest_bound;
@@ -75,11 +77,12 @@ void bind_standstill(nb::module_& m) {
              c.drift_time = drift_time;
              c.drift_gate = drift_gate;
              c.min_duration = min_duration;
+             if (creep_velocity) c.creep_velocity = *creep_velocity;
              new (self) mbcd::StandstillDetector(std::move(c));
            },
            "motion"_a, "rest_bound"_a, "rest_velocity"_a = 0.01, "command_tolerance"_a = nb::none(),
            "settle_time"_a = 1.0, "startup_time"_a = -1.0, "baseline_time"_a = 0.05, "drift_time"_a = 1.0, "drift_gate"_a = 0.8,
-           "min_duration"_a = 1)
+           "min_duration"_a = 1, "creep_velocity"_a = nb::none())
       .def("step",
            [](mbcd::StandstillDetector& d, const CVec& tau_d, const CVec& qd, const CVec& qdd, double t,
               const OptVec& command) {
@@ -103,6 +106,9 @@ void bind_standstill(nb::module_& m) {
       .def_prop_ro("baseline", &mbcd::StandstillDetector::baseline, "N*m (NaN while moving)")
       .def_prop_ro("lower", &mbcd::StandstillDetector::lower, "bounds at the last sample, N*m")
       .def_prop_ro("upper", &mbcd::StandstillDetector::upper)
+      .def_prop_ro("settle_start", &mbcd::StandstillDetector::settle_start,
+                   "s, when the current settle period (re)started (rest entry or last creeping sample)")
+      .def_prop_ro("uses_creep", [](const mbcd::StandstillDetector& d) { return d.config().uses_creep(); })
       .def_prop_ro("uses_command", [](const mbcd::StandstillDetector& d) { return d.config().uses_command(); })
       .def("run",
            [](mbcd::StandstillDetector& d, const RowsIn& tau_d, const RowsIn& qd, const RowsIn& qdd,

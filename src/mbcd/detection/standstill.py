@@ -13,6 +13,17 @@ arm settled*. :class:`StandstillThresholds` therefore has two parts:
   after ``settle_time`` s at rest, tracking a slow drift (``drift_time`` s) only while tau_d
   stays within ``drift_gate * rest_bound`` of it, so that a push is never absorbed.
 
+*Settled means the arm has stopped creeping*: while settling (after a stop, and at the log
+start, where the arm may have stopped just before), any |qd_i| above ``creep_velocity_i``
+(rad/s) restarts the settle timer, so the baseline is not captured while the arm still relaxes
+at a velocity below ``rest_velocity`` (on the real UR10e up to 1.4e-3 rad/s for 0.3-0.5 s at a
+log start, while at settled rest its qd reads exactly 0 in 97-100 % of the samples). The fit
+sets ``creep_velocity_i = creep_factor * v_i``, v_i the settled arm's velocity-noise ceiling of
+the fit runs (:func:`rest_noise_velocity`: the larger of 5x the RMS and the largest |qd_i| at
+settled rest). Once at rest the creep velocity plays no part. The wait is not limited in time:
+while settling the motion bounds apply, so an arm that never stops creeping is watched as by
+the friction-aware scheme.
+
 The arm is at rest while every |qd_i| <= ``rest_velocity`` (rad/s) *and* the command is within
 ``command_tolerance`` of its value when the rest began. Whole-arm rest, not per joint: a
 joint at rest while others move sees their coupling and model error (measured on the real
@@ -72,6 +83,12 @@ STANDSTILL_MARGIN = 0.5
 #: held wrist's slow wander (its lag at 0.3 N*m/s is half a 0.6 N*m band), closed before a push
 #: reaches the band
 DEFAULT_DRIFT_GATE = 0.8
+#: creep velocity (the settle timer restarts above it) in units of the settled arm's
+#: velocity-noise ceiling v_i of the fit runs (:func:`rest_noise_velocity`): above every
+#: velocity a settled arm showed in the fit runs by half again (a held-out run's noise may
+#: exceed the fit runs' largest sample; a quantised velocity reads one quantum more), far
+#: below a creep of ~1e-3 rad/s. None or 0: off (the settle timer runs from the rest entry)
+DEFAULT_CREEP_FACTOR = 1.5
 #: s of settled rest the fit runs must hold, at least, for a rest band
 MIN_REST_SECONDS = 3.0
 #: N*m: the command tolerance of the first pass of the fit (a hold's target current varies by
@@ -135,6 +152,30 @@ def rest_velocity_noise(runs, commands=None, *, rest_velocity: float = DEFAULT_R
     return {"rms": np.sqrt(np.mean(Q ** 2, axis=0)), "max": np.abs(Q).max(axis=0), "seconds": seconds}
 
 
+def rest_noise_velocity(stats: dict, factor: float = DEAD_BAND_NOISE_FACTOR) -> np.ndarray:
+    """The velocity-noise ceiling of a settled arm per joint, rad/s: the larger of ``factor`` x the
+    RMS and the largest |qd_i| of :func:`rest_velocity_noise`'s ``stats`` (a Gaussian noise's
+    tail beyond 5 sigma is ~1e-6 per sample; a quantised velocity that reads 0 at rest has an
+    RMS below one quantum, so its largest reading counts). NaN where no sample was at rest."""
+    return np.maximum(factor * np.asarray(stats["rms"], float), np.asarray(stats["max"], float))
+
+
+def creep_velocity_from_noise(stats: dict, factor: float | None = DEFAULT_CREEP_FACTOR,
+                              rest_velocity: float = DEFAULT_REST_VELOCITY) -> np.ndarray | None:
+    """The creep velocity (n,) rad/s of the standstill logic from the settled rest velocity
+    statistics of the fit runs (:func:`rest_velocity_noise`): ``factor`` x
+    :func:`rest_noise_velocity`, at most ``rest_velocity`` / 2. A joint that read exactly 0 at
+    every settled sample (no evidence of its noise) takes the largest of the other joints'.
+    None (off) when ``factor`` is None or 0 or no sample was at rest."""
+    if not factor or stats.get("seconds", 0.0) <= 0:
+        return None
+    v = rest_noise_velocity(stats)
+    if not np.all(np.isfinite(v)) or not np.any(v > 0):
+        return None
+    v = np.where(v > 0, v, v.max())
+    return np.minimum(float(factor) * v, 0.5 * rest_velocity)
+
+
 def detection_friction_sign(kind: str, runs=None, commands=None, *, velocity=None,
                             factor: float = DEAD_BAND_NOISE_FACTOR,
                             rest_velocity: float = DEFAULT_REST_VELOCITY,
@@ -165,7 +206,7 @@ def detection_friction_sign(kind: str, runs=None, commands=None, *, velocity=Non
                              "fit runs to derive the friction dead band from; expected holds in the fit runs")
         # a joint whose velocity reads exactly 0 at rest (quantised) still needs a band above
         # one quantum: the largest |qd| seen at rest
-        velocity = np.maximum(factor * stats["rms"], stats["max"])
+        velocity = rest_noise_velocity(stats, factor)
     v = np.asarray(velocity, float).reshape(-1)
     if not (np.all(np.isfinite(v)) and np.all(v > 0)):
         raise InputError(f"detection friction sign velocity {v.tolist()} rad/s; expected finite values > 0")
@@ -218,7 +259,9 @@ class StandstillThresholds(_Base):
 
     ``motion``: the :class:`TimeVaryingThresholds` used while moving/settling; ``rest_bound``
     (n,) N*m; ``rest_velocity`` rad/s; ``command_tolerance`` (n,) N*m or None (no command);
-    ``settle_time``, ``baseline_time``, ``drift_time`` s; ``drift_gate`` (0..1)."""
+    ``settle_time``, ``baseline_time``, ``drift_time`` s; ``drift_gate`` (0..1);
+    ``creep_velocity`` (n,) rad/s or None (off; 0 or inf: off for that joint): while settling,
+    any |qd_i| above it restarts the settle timer."""
 
     motion: TimeVaryingThresholds
     rest_bound: np.ndarray
@@ -229,6 +272,7 @@ class StandstillThresholds(_Base):
     baseline_time: float = DEFAULT_BASELINE_TIME
     drift_time: float = DEFAULT_DRIFT_TIME
     drift_gate: float = DEFAULT_DRIFT_GATE
+    creep_velocity: np.ndarray | None = None
     margin: float = field(default=STANDSTILL_MARGIN, kw_only=True)
     type: ClassVar[str] = "standstill"
 
@@ -239,7 +283,14 @@ class StandstillThresholds(_Base):
                              file=self.source)
         if self.command_tolerance is not None:
             self.command_tolerance = np.asarray(self.command_tolerance, float).reshape(-1)
-        self.detector()  # the C++ config validates every field and names the first problem
+        if self.creep_velocity is not None:
+            self.creep_velocity = np.asarray(self.creep_velocity, float).reshape(-1)
+        try:
+            self.detector()  # the C++ config validates every field and names the first problem
+        except ValueError as exc:
+            if isinstance(exc, InputError):
+                raise
+            raise InputError(str(exc), file=self.source) from None
 
     @property
     def n_joints(self) -> int:
@@ -249,13 +300,19 @@ class StandstillThresholds(_Base):
     def uses_command(self) -> bool:
         return self.command_tolerance is not None
 
+    @property
+    def uses_creep(self) -> bool:
+        c = self.creep_velocity
+        return c is not None and bool(np.any((c > 0) & np.isfinite(c)))
+
     @classmethod
     def fit(cls, runs, coulomb, *, commands=None, margin: float = STANDSTILL_MARGIN,
             settling_time: float | None = None, rest_velocity: float = DEFAULT_REST_VELOCITY,
             settle_time: float = DEFAULT_SETTLE_TIME, startup_time: float | None = None, baseline_time: float = DEFAULT_BASELINE_TIME,
             drift_time: float = DEFAULT_DRIFT_TIME, drift_gate: float = DEFAULT_DRIFT_GATE,
             reversal_velocity: float = DEFAULT_REVERSAL_VELOCITY, min_duration: int = 1,
-            false_alarm_rate: float | None = None, rest_margin: float | None = None, model: dict | None = None,
+            false_alarm_rate: float | None = None, rest_margin: float | None = None,
+            creep_factor: float | None = DEFAULT_CREEP_FACTOR, model: dict | None = None,
             observer: dict | None = None, filter: dict | None = None) -> "StandstillThresholds":
         """Fit on collision-free runs (:class:`~mbcd.detection.thresholds.Run` with tau_d, t,
         qd, qdd), some of which hold still (holds, the pauses of a program).
@@ -267,7 +324,9 @@ class StandstillThresholds(_Base):
         after the observer starts (default: settling_time + 0.1 s).
         ``false_alarm_rate`` (per hour): set the motion and rest bounds from the tail of the
         fit data instead of the margin rule. ``rest_margin``: the margin of the rest band
-        (default ``margin``). Raises FitError when the runs hold still for
+        (default ``margin``). ``creep_factor``: the creep velocity in units of the settled
+        arm's velocity-noise ceiling of the fit runs (:func:`creep_velocity_from_noise`; None
+        or 0: no creep rule). Raises FitError when the runs hold still for
         less than 3 s in all (no rest band can be fitted)."""
         from .. import _core
 
@@ -281,13 +340,18 @@ class StandstillThresholds(_Base):
             min_duration=min_duration, model=model, observer=observer, filter=filter, **fa)
         if startup_time is None:
             startup_time = (settling_time or 0.0) + DEFAULT_STARTUP_EXTRA
+        # the creep velocity from the velocity of the settled arm (samples independent of tau_d)
+        noise = rest_velocity_noise(rs, None if cmds[0] is None else cmds, rest_velocity=rest_velocity,
+                                    settle_time=settle_time)
+        creep = creep_velocity_from_noise(noise, creep_factor, rest_velocity)
         # the rest band and the command tolerance depend on each other (a command change ends
         # the rest; the tolerance is a fraction of the band): a fixed point from a tight start
         has_cmd = cmds[0] is not None
         tol = np.full(n, COMMAND_START_TOLERANCE) if has_cmd else None
         for _ in range(COMMAND_ITERATIONS if has_cmd else 1):
             devs, cmd_dev, rest_s, used, dt = _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time,
-                                                        startup_time, baseline_time, drift_time, drift_gate, min_duration)
+                                                               startup_time, baseline_time, drift_time, drift_gate,
+                                                               min_duration, creep)
             if rest_s < MIN_REST_SECONDS:
                 raise NoRestError(f"the fit runs hold still for {rest_s:.2f} s after settling ({settle_time:.3g} s at "
                                f"rest, |qd| <= {rest_velocity:g} rad/s, command unchanged); expected at least "
@@ -312,7 +376,10 @@ class StandstillThresholds(_Base):
             info["rest_tail"] = tail_info
         if has_cmd:
             info["command_rest_max_change"] = cmd_dev.tolist()
-        return cls(motion, rest_bound, rest_velocity=float(rest_velocity), command_tolerance=tol,
+        info["rest_velocity_noise"] = {"rms": noise["rms"].tolist(), "max": noise["max"].tolist(),
+                                       "seconds": noise["seconds"]}
+        info["creep_factor"] = None if creep is None else float(creep_factor)
+        return cls(motion, rest_bound, rest_velocity=float(rest_velocity), command_tolerance=tol, creep_velocity=creep,
                    settle_time=float(settle_time), startup_time=float(startup_time), baseline_time=float(baseline_time), drift_time=float(drift_time),
                    drift_gate=float(drift_gate), margin=float(margin), min_duration=int(min_duration), model=model,
                    observer=observer, filter=filter, fit_info=info)
@@ -326,7 +393,7 @@ class StandstillThresholds(_Base):
             self.motion.detector(), self.rest_bound, rest_velocity=self.rest_velocity,
             command_tolerance=self.command_tolerance, settle_time=self.settle_time, startup_time=self.startup_time,
             baseline_time=self.baseline_time, drift_time=self.drift_time, drift_gate=self.drift_gate,
-            min_duration=self.min_duration)
+            min_duration=self.min_duration, creep_velocity=self.creep_velocity)
 
     def _inputs(self, tau_d, t, qd, qdd, command, source):
         from .detector import _prepare
@@ -377,6 +444,8 @@ class StandstillThresholds(_Base):
                  command_tolerance=None if self.command_tolerance is None else self.command_tolerance.tolist(),
                  settle_time=self.settle_time, startup_time=self.startup_time, baseline_time=self.baseline_time,
                  drift_time=None if math.isinf(self.drift_time) else self.drift_time, drift_gate=self.drift_gate)
+        if self.creep_velocity is not None:  # absent: off (files written before the creep rule)
+            d["creep_velocity"] = [None if math.isinf(v) else float(v) for v in self.creep_velocity]
         return d
 
     @classmethod
@@ -390,16 +459,19 @@ class StandstillThresholds(_Base):
                                        margin=common.get("margin", DEFAULT_MARGIN),
                                        min_duration=common.get("min_duration", 1))
         drift = d.get("drift_time")
+        creep = d.get("creep_velocity")
+        if creep is not None:
+            creep = [math.inf if v is None else v for v in creep]
         return cls(motion, d["rest_bound"], rest_velocity=d.get("rest_velocity", DEFAULT_REST_VELOCITY),
                    command_tolerance=d.get("command_tolerance"), settle_time=d["settle_time"],
                    startup_time=d.get("startup_time", -1.0),
                    baseline_time=d.get("baseline_time", DEFAULT_BASELINE_TIME),
                    drift_time=math.inf if drift is None else drift, drift_gate=d.get("drift_gate", DEFAULT_DRIFT_GATE),
-                   **common)
+                   creep_velocity=creep, **common)
 
 
 def _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time, startup_time, baseline_time, drift_time, drift_gate,
-                     min_duration):
+                     min_duration, creep=None):
     """Trace every fit run with an unbounded rest band: the deviations tau_d - baseline of the
     settled rest samples of each run (list of (M_k, n), N*m), the largest command change seen
     at rest (n,), the rest time (s), the runs that hold still and their median sample period (s)."""
@@ -409,7 +481,8 @@ def _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time, startup_
     probe = _core.StandstillDetector(motion.detector(), np.full(n, np.inf), rest_velocity=rest_velocity,
                                      command_tolerance=tol, settle_time=settle_time, startup_time=startup_time,
                                      baseline_time=baseline_time,
-                                     drift_time=drift_time, drift_gate=drift_gate, min_duration=min_duration)
+                                     drift_time=drift_time, drift_gate=drift_gate, min_duration=min_duration,
+                                     creep_velocity=creep)
     devs, cmd_devs, rest_s, used, dts = [np.zeros((0, n))], [np.zeros((0, n))], 0.0, [], []
     for r, c in zip(rs, cmds):
         _, _, b, mode = probe.trace(np.ascontiguousarray(r.tau_d), r.qd, r.qdd, r.t, c)

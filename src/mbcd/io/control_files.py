@@ -49,6 +49,9 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
     drift_time Td            s, baseline drift tracking at rest (inf: no tracking)
     drift_gate g             tracking only while |tau_d - b| < g * rest_bound (0..1)
     command_tolerance n      N*m (> 0); absent: the command is not used (rest from qd alone)
+    creep_velocity n         rad/s (>= 0; 0 or inf: off for that joint); while settling, any
+                             |qd_i| above it restarts the settle timer (settled = stopped
+                             creeping); absent: off (files written before it read as before)
     command_drive_gains n    N*m/A; present with command_tolerance: the command is
                              command_i = command_drive_gains_i * i_target_i (the log's target
                              motor current, A), N*m
@@ -135,7 +138,7 @@ def _vec(name: str, v, n: Optional[int], path, *, allow_inf: bool = False, posit
     if not np.all(ok):
         j = int(np.flatnonzero(~ok)[0])
         want = "> 0" if positive else (">= 0" if nonneg else "finite")
-        raise InputError(f"{name} of joint {j + 1} is {a[j]!r}; expected a number {want}", file=path)
+        raise InputError(f"{name} of joint {j + 1} is {float(a[j])!r}; expected a number {want}", file=path)
     return a
 
 
@@ -262,10 +265,10 @@ def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, rev
 
 def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
                     rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
-                    drift_time: float, drift_gate: float, command_tolerance=None) -> list:
+                    drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None) -> list:
     """The checked rows of a ``standstill`` config (module docstring): the motion config as
     :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
-    N*m or None (no command)."""
+    N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row)."""
     rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
@@ -277,6 +280,8 @@ def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_ve
              ("drift_gate", _scalar("drift_gate", drift_gate, path, lo=0.0))]
     if command_tolerance is not None:
         rows.append(("command_tolerance", _vec("command_tolerance", command_tolerance, n, path, positive=True)))
+    if creep_velocity is not None:
+        rows.append(("creep_velocity", _vec("creep_velocity", creep_velocity, n, path, allow_inf=True, nonneg=True)))
     return rows
 
 
@@ -284,13 +289,16 @@ def write_standstill_file(path, lower0, upper0, upper_coef, lower_coef, *, rever
                           rest_bound, rest_velocity: float, settle_time: float, startup_time: float,
                           baseline_time: float, drift_time: float, drift_gate: float,
                           command_tolerance=None, command_drive_gains=None, min_duration: int = 1,
-                          gain: Optional[float] = None, comments: Sequence[str] = (), overwrite: bool = False):
+                          gain: Optional[float] = None, comments: Sequence[str] = (), overwrite: bool = False,
+                          creep_velocity=None):
     """Write a ``standstill`` config (:func:`standstill_rows`). ``command_tolerance`` (n,) N*m
-    with ``command_drive_gains`` (n,) N*m/A, or both None (no command)."""
+    with ``command_drive_gains`` (n,) N*m/A, or both None (no command); ``creep_velocity`` (n,)
+    rad/s or None (no creep rule)."""
     rows = standstill_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity=reversal_velocity,
                            rest_bound=rest_bound, rest_velocity=rest_velocity, settle_time=settle_time,
                            startup_time=startup_time, baseline_time=baseline_time, drift_time=drift_time,
-                           drift_gate=drift_gate, command_tolerance=command_tolerance)
+                           drift_gate=drift_gate, command_tolerance=command_tolerance,
+                           creep_velocity=creep_velocity)
     return write_channel_file(path, ChannelRows("standstill", rows, min_duration, gain),
                               command_drive_gains=command_drive_gains, comments=comments, overwrite=overwrite)
 

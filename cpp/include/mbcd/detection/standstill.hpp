@@ -12,7 +12,14 @@
 //  * settling (the first settle_time s at rest after a stop: the controller and the estimate
 //    relax; or startup_time s after construction/reset(): the observer's start-up): the
 //    motion bounds apply, and the baseline b_i follows tau_d_i through a first-order
-//    low-pass of time constant baseline_time (s).
+//    low-pass of time constant baseline_time (s). Settled means the arm has stopped creeping:
+//    while settling, any |qd_i| > creep_velocity_i (rad/s, set above the velocity noise of a
+//    settled arm, below rest_velocity) restarts the settle timer, so a baseline is never
+//    captured while the arm still relaxes (after a stop, or at a log start when the arm was
+//    stopped just before). The wait has no time limit and needs none: while settling the
+//    motion bounds apply, so an arm that creeps forever is watched exactly as by the
+//    time-varying (e.g. friction-aware) detector. Once at rest the creep velocity plays no
+//    part (a push deflects the arm slightly; only rest_velocity or the command end the rest).
 //  * at rest (settled): the band is the intersection of the motion bounds and
 //    [b_i - rest_bound_i, b_i + rest_bound_i]. The baseline tracks a slow drift
 //    (temperature, the holding controller) with time constant drift_time (s), but only
@@ -50,6 +57,8 @@ struct StandstillConfig {
   Vector rest_bound;                  ///< N*m, n entries > 0 (may be +inf: that joint has no rest band)
   double rest_velocity = 0.01;        ///< rad/s: the arm is at rest while every |qd_i| <= this (< 0: never)
   Vector command_tolerance;           ///< command units, n entries > 0, or empty: command not used
+  Vector creep_velocity;              ///< rad/s, n entries >= 0, or empty: while settling, any |qd_i| >
+                                      ///< creep_velocity_i restarts the settle timer (0 or +inf: off for joint i)
   double settle_time = 1.0;           ///< s at rest after a stop before the baseline is captured (>= 0)
   double startup_time = -1.0;         ///< s, the same for the rest that begins at reset() (the observer's
                                       ///< start-up; the arm may have rested long before); < 0: settle_time
@@ -63,6 +72,8 @@ struct StandstillConfig {
   void validate() const;  ///< throws std::invalid_argument naming the first problem
   int nv() const noexcept { return motion.nv(); }
   bool uses_command() const noexcept { return command_tolerance.size() > 0; }
+  /// True when some joint has a creep velocity (finite and > 0).
+  bool uses_creep() const noexcept;
 };
 
 class StandstillDetector {
@@ -84,6 +95,8 @@ class StandstillDetector {
   int nv() const noexcept { return config_.nv(); }
   bool any_beyond() const noexcept { return latch_.any_beyond(); }
   StandstillMode mode() const noexcept { return mode_; }
+  /// s, when the current settle period (re)started: the rest entry or the last creeping sample.
+  double settle_start() const noexcept { return rest_start_; }
   /// N*m, the baseline (valid while settling or at rest).
   const Vector& baseline() const noexcept { return baseline_; }
   /// Bounds used at the last valid sample, N*m.
