@@ -10,8 +10,13 @@ clock by mbcd.io.rtde_stream.drop_causes): a dropped sample the server sent (nea
 with the next one (server_burst), one that fell in a stall of the monitor's poll loop
 (client_stall), and one ur_rtde's receive thread folded into the next package (receiver); plus
 the server's late sends and the GC pauses of both processes. --rt-priority N (default 10; 0: the
-normal scheduler) runs both processes under SCHED_FIFO (`--rt-priority`), which needs root or an
-rtprio limit. The 1-minute load average is sampled every 5 s during the run.
+normal scheduler) runs both processes under SCHED_FIFO (`--rt-priority`: the server at N, the
+monitor one above, so that the virtual robot's step never holds up the reader), which needs root
+or an rtprio limit. --cpu C (default: the last CPU; -1: no pinning) pins both processes to CPU C:
+a stall of the CPU the monitor runs on (this machine is a VM whose vCPUs stop for a few ms at
+times, under any priority) then stops the virtual robot too, so no sample falls due unseen; a
+real robot is another machine and keeps sending. The 1-minute load average is sampled every 5 s
+during the run.
 
 Thresholds: fitted with `mbcd thresholds` on two simulated 8 s collision-free holds (no tau
 columns: tau = K i as live) with a model holding the virtual robot's truth.
@@ -69,11 +74,17 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--push", type=float, default=8.0, help="push onset, s")
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--rt-priority", type=int, default=10, help="SCHED_FIFO priority of both processes (0: normal)")
+    ap.add_argument("--rt-priority", type=int, default=10, help="SCHED_FIFO priority of the server (the monitor: "
+                    "one above; 0: the normal scheduler)")
+    ap.add_argument("--cpu", type=int, default=(os.cpu_count() or 1) - 1,
+                    help="pin both processes to this CPU (default: the last one; -1: no pinning)")
     ap.add_argument("--catch-up-gap", type=float, default=0.25, help="mbcd serve --catch-up-gap (periods)")
     ap.add_argument("--no-gc-freeze", action="store_true", help="run both processes without gc.freeze")
     a = ap.parse_args()
     rt = [] if a.rt_priority <= 0 else ["--rt-priority", str(a.rt_priority)]
+    rt_mon = [] if a.rt_priority <= 0 else ["--rt-priority", str(a.rt_priority + 1)]
+    cpu = None if a.cpu < 0 else a.cpu
+    pin = None if cpu is None else (lambda: os.sched_setaffinity(0, {cpu}))
     gcf = ["--no-gc-freeze"] if a.no_gc_freeze else []
     dur = 60.0 * a.minutes
     with tempfile.TemporaryDirectory() as tmp:
@@ -83,15 +94,21 @@ def main() -> None:
         srv = subprocess.Popen([*CLI, "serve", "--preset", "hold", "--duration", f"{dur:g}", "--rate", "500",
                                 "--collision", f"push:t={a.push:g},link=forearm_link,force=80", "--host", HOST,
                                 "--json", "--timing", str(d / "served.npz"), "--catch-up-gap", f"{a.catch_up_gap:g}",
-                                *rt, *gcf], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                *rt, *gcf], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=pin)
         t0 = time.monotonic()
         mon = subprocess.Popen([*CLI, "monitor", "--thresholds", str(thr), "--rtde", HOST, "--duration",
                                 f"{dur - 0.1:g}", "--reconnect", "2", "--json", "--timing", str(d / "monitor.npz"),
-                                *rt, *gcf], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                *rt_mon, *gcf], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=pin)
         loads = []
-        while mon.poll() is None:  # the machine's load while both run
+        while True:  # the machine's load while both run
             loads.append(os.getloadavg()[0])
-            time.sleep(5.0)
+            try:
+                mon.wait(timeout=5.0)
+                break
+            except subprocess.TimeoutExpired:
+                pass
         m_out, m_err = mon.communicate()
         s_out, s_err = srv.communicate(timeout=120)
         wall = time.monotonic() - t0
@@ -105,7 +122,9 @@ def main() -> None:
     causes = drop_causes(st, ct, 500.0)
     stall = 1e3 * (ct["stall_to"] - ct["stall_from"])
     first = next((e for e in events if e["time"] >= a.push), None)
-    res = {"minutes": a.minutes, "rate_hz": 500.0, "rt_priority": a.rt_priority or None,
+    res = {"minutes": a.minutes, "rate_hz": 500.0,
+           "rt_priority": None if a.rt_priority <= 0 else {"serve": a.rt_priority, "monitor": a.rt_priority + 1},
+           "cpu": cpu,
            "catch_up_gap_periods": a.catch_up_gap, "gc_freeze": not a.no_gc_freeze, "monitor": summary,
            "served": served, "drop_causes": causes,
            "monitor_poll_stalls": {"over_1ms": int(np.sum(stall > 1.0)), "over_2ms": int(np.sum(stall > 2.0)),
@@ -120,6 +139,23 @@ def main() -> None:
            "load_1min_during": {"mean": float(np.mean(loads)) if loads else None,
                                 "max": float(np.max(loads)) if loads else None},
            "machine": f"{platform.machine()} {platform.system()}, {os.cpu_count()} cores"}
+    c, sv, ld = causes, served, res["load_1min_during"]
+    rows = [("samples read / served", f"{summary['samples']} / {sv['samples']}"),
+            ("dropped (server burst / client stall / ur_rtde receiver)",
+             f"{summary['dropped']} ({c['server_burst']} / {c['client_stall']} / {c['receiver']})"),
+            ("server late sends, max lateness", f"{sv['late_samples']}, {sv['max_lateness_ms']:.1f} ms"),
+            ("monitor poll stalls > 1 ms, max", f"{res['monitor_poll_stalls']['over_1ms']}, "
+                                                f"{res['monitor_poll_stalls']['max_ms']:.1f} ms"),
+            ("GC pauses > 1 ms: server / monitor", f"{sv['gc']['over_1ms']} / {int(np.sum(ct['gc_duration'] > 1e-3))}"),
+            ("latency p50 / p99", f"{summary['latency_ms_p50']:.3f} / {summary['latency_ms_p99']:.3f} ms"),
+            ("detection delay after the push", "none" if first is None else f"{res['detection_delay_ms']:.1f} ms"),
+            ("CPU (both, % of one core)", f"{res['cpu_percent_of_one_core']:.0f}"),
+            ("load 1 min during (mean / max)", f"{ld['mean']:.2f} / {ld['max']:.2f}")]
+    w = max(len(r[0]) for r in rows)
+    print(f"live monitoring, {a.minutes:g} min at 500 Hz, rt priority {res['rt_priority']}, cpu {cpu}",
+          file=sys.stderr)
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}", file=sys.stderr)
     print(json.dumps(res, indent=2))
     if a.json:
         a.json.write_text(json.dumps(res, indent=2) + "\n")

@@ -68,7 +68,7 @@ def monitor(
         from mbcd.sim.rtde_server import set_realtime
 
         set_realtime(rt_priority)
-    if gc_freeze:  # a full collection during the run then skips the loaded modules (10-40 ms otherwise)
+    if gc_freeze:  # a full collection during the run then skips the objects of the loaded modules
         gc.freeze()
     pauses = GcPauses().install()
 

@@ -76,6 +76,8 @@ import numpy as np
 PROTOCOL_VERSION = 2
 CONTROLLER_VERSION = (5, 11, 0, 108318)
 DEFAULT_PORT = 30004
+#: s between the listener thread's checks for a shutdown
+LISTEN_POLL = 0.1
 
 V_REQUEST_PROTOCOL_VERSION = ord("V")
 V_GET_URCONTROL_VERSION = ord("v")
@@ -544,7 +546,8 @@ class RtdeServer:
             set_realtime(rt_priority)
         self._tcp = _TcpServer((host, port), self)
         self.port = self._tcp.server_address[1]
-        self._thread = threading.Thread(target=self._tcp.serve_forever, kwargs={"poll_interval": 0.1}, daemon=True)
+        self._thread = threading.Thread(target=self._tcp.serve_forever, kwargs={"poll_interval": LISTEN_POLL},
+                                        daemon=True)
         self._thread.start()
 
     # -- sessions ---------------------------------------------------------------------
