@@ -214,3 +214,40 @@ def test_ur10e_velocity_reads_zero_at_settled_rest(bench, ur10e_data):
     assert np.all(np.sqrt(np.mean(Q ** 2, axis=0)) > 10 * st["rms"])
     keys = detection_friction_sign("dead_band", runs, cmds)
     assert max(keys["friction_sign_velocity"]) <= 3.0001e-4
+
+
+def test_standstill_creep_rule_removes_the_log_start_false_alarm(bench, ur10e_data):
+    """Issue 11, the creep rule: ur-19_09_27-15_11_06 starts while the arm still creeps (joint 2
+    up to 1.4e-3 rad/s, under rest_velocity, for ~0.45 s). Left out of a fit on the other 26
+    shared free runs (momentum L = 40 /s), the baseline captured startup_time s after the log
+    start is left behind by the relaxation: a false alarm at ~0.25 s (benchmarks/detection_real.py
+    --creep 0). With the creep rule the baseline waits until the creep stops (~0.69 s, before the
+    program starts moving at ~0.8 s) and the run gives no alarm; a creep-free start (the hold p1)
+    still captures at startup_time."""
+    import _real_standstill as rs
+    from mbcd.observers import make_observer
+
+    model = bench.identified_model(ur10e_data)
+    logs = rs.load(ur10e_data, bench.K)
+    obs = make_observer("momentum", model.robot(), gain=40.0)
+    runs = {n: rs.run_of(obs, log, k1, bench.K, n) for n, (log, k1) in logs.items()}
+    fc, settle = model.friction["fc"], obs.settling_time
+    name = "19_09_27-15_11_06"
+    others = [runs[m] for m in runs if m != name]
+    r, c = runs[name]
+    capture = {}
+    for creep in (0, None):  # off, the library default
+        thr = rs.fit("standstill", [x for x, _ in others], [y for _, y in others], fc, settle, creep)
+        ev = [e.time - r.t[0] for e in rs.detect(thr, r, c).events]
+        mode = thr.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
+        capture[creep] = r.t[np.flatnonzero(mode == 2)[0]] - r.t[0]
+        if creep == 0:
+            assert thr.creep_velocity is None and len(ev) == 1 and 0.2 < ev[0] < 0.35, ev
+        else:
+            assert thr.uses_creep and ev == [], ev
+            # above every velocity of the settled arm (<= 3e-4 rad/s), far below the creep
+            assert np.all(thr.creep_velocity <= 1e-3) and np.all(thr.creep_velocity > 0)
+            rp, cp = runs["p1"]
+            mp = thr.trace(rp.tau_d, rp.t, qd=rp.qd, qdd=rp.qdd, command=cp)[3]
+            assert rp.t[np.flatnonzero(mp == 2)[0]] - rp.t[0] == pytest.approx(thr.startup_time, abs=0.011)
+    assert capture[0] == pytest.approx(0.225, abs=0.011) and 0.6 < capture[None] < 0.8, capture

@@ -300,7 +300,7 @@ def test_creep_velocity_fitted_from_the_settled_rest_velocity():
     # a joint that read exactly 0 at every settled sample takes the other joints' ceiling; the cap
     stats = {"rms": np.array([1e-5, 0.0]), "max": np.array([3e-4, 0.0]), "seconds": 10.0}
     np.testing.assert_allclose(creep_velocity_from_noise(stats, 2.0), [6e-4, 6e-4])
-    np.testing.assert_allclose(creep_velocity_from_noise(stats, 100.0, rest_velocity=0.01), [5e-3, 5e-3])
+    np.testing.assert_allclose(creep_velocity_from_noise(stats, 100.0, rest_velocity=0.01), [0.01, 0.01])
     assert creep_velocity_from_noise(stats, 0) is None and creep_velocity_from_noise({**stats, "seconds": 0}) is None
     # the runs' velocity reads exactly 0 at rest (no evidence of the noise): no creep rule
     assert _fit([_run(k) for k in range(3)]).creep_velocity is None

@@ -164,8 +164,11 @@ def creep_velocity_from_noise(stats: dict, factor: float | None = DEFAULT_CREEP_
                               rest_velocity: float = DEFAULT_REST_VELOCITY) -> np.ndarray | None:
     """The creep velocity (n,) rad/s of the standstill logic from the settled rest velocity
     statistics of the fit runs (:func:`rest_velocity_noise`): ``factor`` x
-    :func:`rest_noise_velocity`, at most ``rest_velocity`` / 2. A joint that read exactly 0 at
-    every settled sample (no evidence of its noise) takes the largest of the other joints'.
+    :func:`rest_noise_velocity`, at most ``rest_velocity`` (where the noise reaches that far, e.g.
+    a virtual robot's Gaussian velocity noise of 1e-3 rad/s with its 5-6e-3 peaks, creep cannot
+    be told from noise sample by sample: the rule is off for that joint, as a per-sample velocity
+    above rest_velocity ends the rest anyway). A joint that read exactly 0 at every settled sample
+    (no evidence of its noise) takes the largest of the other joints'.
     None (off) when ``factor`` is None or 0 or no sample was at rest."""
     if not factor or stats.get("seconds", 0.0) <= 0:
         return None
@@ -173,7 +176,7 @@ def creep_velocity_from_noise(stats: dict, factor: float | None = DEFAULT_CREEP_
     if not np.all(np.isfinite(v)) or not np.any(v > 0):
         return None
     v = np.where(v > 0, v, v.max())
-    return np.minimum(float(factor) * v, 0.5 * rest_velocity)
+    return np.minimum(float(factor) * v, rest_velocity)
 
 
 def detection_friction_sign(kind: str, runs=None, commands=None, *, velocity=None,
