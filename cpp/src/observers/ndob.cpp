@@ -37,7 +37,7 @@ void NonlinearDisturbanceObserver::initialize(const ConstVectorRef& q, const Con
 
 namespace {
 
-// One implicit-Euler step (header) on fixed-size N x N blocks (no heap, unrolled LLT): the
+// One implicit-Euler step (header) on fixed-size N x N blocks (no heap, fixed-size LLT): the
 // same arithmetic as the generic path below, in Eigen's fixed-size kernels. M and
 // h = C qd + g come from the one fused pass (detail::mass_matrix_nle).
 template <int N>
