@@ -14,33 +14,8 @@
 
 #include "mbcd/observers/all.hpp"
 
-// ---- counting allocator
-static std::atomic<long long> g_allocs{0};
-void* operator new(std::size_t size) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(std::size_t size, std::align_val_t al) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t a = static_cast<std::size_t>(al);
-  if (void* p = std::aligned_alloc(a, ((size + a - 1) / a) * a)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size, std::align_val_t al) { return operator new(size, al); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+// ---- counting allocator (operator new and, on glibc, malloc: Eigen's heap)
+#include "alloc_counter.hpp"
 
 // ---- minimal assertions
 static int g_failures = 0;
@@ -160,7 +135,7 @@ void test_no_allocation(const mbcd::Model& model) {
     nan_q[2] = std::nan("");
     for (auto& o : obs) {
       o.obs->step(log.q[0], log.qd[0], log.tau[0], 0.0);  // initialise
-      const long long before = g_allocs.load();
+      const long long before = mbcd_test::allocations();
       for (std::size_t k = 1; k < log.q.size(); ++k) {
         // mix in varying dt, a NaN sample and a bad dt
         double dt = log.dt;
@@ -173,7 +148,7 @@ void test_no_allocation(const mbcd::Model& model) {
       }
       o.obs->reset();
       o.obs->step(log.q[0], log.qd[0], log.tau[0], 0.0);
-      const long long after = g_allocs.load();
+      const long long after = mbcd_test::allocations();
       CHECK(after == before, "%s (coriolis %d): %lld heap allocations in %zu steps", o.name.c_str(),
             static_cast<int>(cm), after - before, log.q.size());
     }
