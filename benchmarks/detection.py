@@ -74,7 +74,10 @@ def run_robot(robot: str, a, timing: dict) -> dict:
     fit = S.fit_logs(sc)
     fit100 = [S.decimate(lg, S.DECIMATE) for lg in fit]
     gentle = S.gentle_cases(a.gentle, "still", robot) + S.gentle_cases(a.gentle, "moving", robot)
-    coll = S.collision_set(sc, n_hard=a.hard, n_push=a.pushes, gentle=gentle)
+    refused = []  # cases the simulator cannot place (reported, never hidden)
+    coll = S.collision_set(sc, n_hard=a.hard, n_push=a.pushes, gentle=gentle, refused=refused)
+    for c, why in refused:
+        print(f"{robot}: case not placed, left out: {why}", file=sys.stderr)
     timing["simulation_s"] = time.perf_counter() - t0
     hard = [lg for c, lg in coll if c.kind == "hard"]
     push = [lg for c, lg in coll if c.kind == "push"]
@@ -163,7 +166,8 @@ def run_robot(robot: str, a, timing: dict) -> dict:
                   "cases": [{"label": c.label, "kind": c.kind, "preset": c.preset, "t": c.t, "link": c.link,
                              "force": c.force, "rise": c.rise, "seed": c.seed, "speed": c.speed,
                              "settled_s": c.settled, "impact_speed": c.impact_speed, "peak_force": c.peak_force}
-                            for c, _ in coll]},
+                            for c, _ in coll],
+                  "not_placed": [{"label": c.label, "reason": why} for c, why in refused]},
         "fits": fit_info, "detection_friction": frictions,
         "results": {s: {k: (v["summary"] if isinstance(v, dict) and "summary" in v else v) for k, v in r.items()}
                     | {"held_out_false_alarms": r["free_1khz"]["false_alarms"],

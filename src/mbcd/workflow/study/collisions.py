@@ -149,7 +149,8 @@ def _materialise_hard(st: Study, case: Case, dur_after: float = 1.0):
                 return dataclasses.replace(case, seed=seed, t=float(t),
                                            impact_speed=link_speed(st.vr, traj, case.link, t),
                                            peak_force=float(np.linalg.norm(res.force, axis=1).max())), res
-    raise RuntimeError(f"no instant for {case}")
+    raise PlacementError(f"no instant for {case}: on none of seeds {case.seed}, +50, +100, +150 does the link reach "
+                         "0.15 m/s with a box the simulator can place in its way (another link meets it first)")
 
 
 def materialise(st: Study, case: Case):
@@ -185,13 +186,26 @@ def materialise(st: Study, case: Case):
                                peak_force=float(np.linalg.norm(res.force, axis=1).max())), res
 
 
-def collision_set(st: Study, n_hard: int = 12, n_push: int = 8, hard=None, pushes=None, gentle=()):
-    """[(Case, measured Log at 1 kHz)] for the hard collisions, firm pushes and ``gentle`` cases."""
+class PlacementError(RuntimeError):
+    """A collision case that cannot be placed on its link (:func:`materialise`)."""
+
+
+def collision_set(st: Study, n_hard: int = 12, n_push: int = 8, hard=None, pushes=None, gentle=(),
+                  refused: list | None = None):
+    """[(Case, measured Log at 1 kHz)] for the hard collisions, firm pushes and ``gentle`` cases.
+    A case that cannot be placed raises PlacementError, unless ``refused`` is a list: then it
+    is left out and ``(case, reason)`` is appended there (the caller reports it)."""
     cases = ((hard_cases(n_hard, st.robot, st.config) if hard is None else hard)
              + (push_cases(n_push, st.robot, st.config) if pushes is None else pushes) + list(gentle))
     out = []
     for c in cases:
-        c2, res = materialise(st, c)
+        try:
+            c2, res = materialise(st, c)
+        except PlacementError as exc:
+            if refused is None:
+                raise
+            refused.append((c, str(exc)))
+            continue
         out.append((c2, st.measured(res.log)))
     return out
 
