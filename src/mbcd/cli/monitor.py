@@ -30,11 +30,8 @@ def monitor(
     reconnect: float = typer.Option(10.0, "--reconnect", help="s to keep reconnecting after a lost connection"),
     timing: Optional[Path] = typer.Option(None, "--timing", help="--rtde: write each sample's read time, the poll "
                                           "loop's stalls and the GC pauses (.npz; for drop diagnostics)"),
-    gc_freeze: bool = typer.Option(True, "--gc-freeze/--no-gc-freeze", help="freeze the objects of the setup "
-                                   "out of the garbage collector's reach before reading"),
-    rt_priority: Optional[int] = typer.Option(None, "--rt-priority", help="--rtde: read under the real-time "
-                                              "scheduler (SCHED_FIFO, ur_rtde's receive thread too) at this "
-                                              "priority, 1-99 (needs root or an rtprio limit)"),
+    gc_freeze: opt.GcFreeze = True,
+    rt_priority: opt.RtPriority = None,
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -95,6 +92,8 @@ def monitor(
         status("stopped")
     finally:
         pauses.remove()
+        if gc_freeze:  # back to the collector: shutdown then frees them (no leak reports)
+            gc.unfreeze()
         if events_file is not None:
             events_file.close()
         if command is not None:

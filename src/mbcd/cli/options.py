@@ -183,3 +183,9 @@ Seed = Annotated[int, typer.Option("--seed")]
 RTDE_PORT = 30004
 LoopbackHost = Annotated[str, typer.Option(
     "--host", help="loopback address to serve on (all of 127.0.0.0/8 is loopback: give each served robot its own)")]
+GcFreeze = Annotated[bool, typer.Option(
+    "--gc-freeze/--no-gc-freeze", help="freeze the objects of the setup out of the garbage collector's reach before "
+    "the run")]
+RtPriority = Annotated[Optional[int], typer.Option(
+    "--rt-priority", help="run under the real-time scheduler (SCHED_FIFO; threads started later, e.g. ur_rtde's "
+    "receive thread, inherit it) at this priority, 1-99 (needs root or an rtprio limit)")]

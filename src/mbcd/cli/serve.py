@@ -31,10 +31,8 @@ def serve(
                                           "time and the GC pauses (.npz; for drop diagnostics)"),
     catch_up_gap: float = typer.Option(0.25, "--catch-up-gap", help="least spacing of two sends while catching "
                                        "up after a delay, in periods (0: back to back)"),
-    gc_freeze: bool = typer.Option(True, "--gc-freeze/--no-gc-freeze", help="freeze the objects of the setup "
-                                   "out of the garbage collector's reach before the run"),
-    rt_priority: Optional[int] = typer.Option(None, "--rt-priority", help="serve under the real-time scheduler "
-                                              "(SCHED_FIFO) at this priority, 1-99 (needs root or an rtprio limit)"),
+    gc_freeze: opt.GcFreeze = True,
+    rt_priority: opt.RtPriority = None,
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:

@@ -583,6 +583,8 @@ class RtdeServer:
             return self._serve()
         finally:
             self.gc.remove()
+            if self.gc_freeze:  # back to the collector: shutdown then frees them (no leak reports)
+                gc.unfreeze()
             self.close()
 
     def _serve(self) -> dict:
