@@ -24,6 +24,9 @@
   from the pulse start against amplitude (an event before the pulse, a false alarm of the run,
   is reported by the leave-one-run-out part), and the smallest amplitude whose median delay
   over the cases is within 100 ms.
+- **Creep rule** (``creep`` of :func:`fit`, :func:`loro`, :func:`sensitivity`): the standstill
+  fits' creep_factor (None: the library default; 0: off); :func:`loro` also reports when each
+  left-out run's baseline was first captured.
 """
 from __future__ import annotations
 

@@ -54,16 +54,33 @@ cross-validated margin (0.65 for the static momentum bounds) is conservative: it
 the most aggressive fit run (20sec_12harm, joint 2) and by the wrist joints held at rest.
 
 Detection-time friction sign (issue 11; ``--friction model dead_band smooth:0.01 ...``, results in
-benchmarks/results/detection_real_friction.json): the standstill scheme (momentum L = 40 /s)
-with the observers' Coulomb term evaluated with another sign at detection, the model identified
-as always (tanh(qd / 0.002)). No sign is better on every measure. The dead band derived from
-the at-rest velocity noise is ~2-3e-4 rad/s (the UR's qd reads exactly 0 at settled rest: RMS
-<= 1.4e-5 rad/s), so it acts like the exact sign on the relaxation after a stop: rest band of
-joint 2 17.9 N*m (3.8 with the model's sign), 3 leave-one-run-out false alarms. Wider signs
-(smooth v_s 0.005-0.02, dead band 3e-3) narrow the rest bands of joints 2-3 (3.8 -> 2.2-2.3 and
-2.1 -> 0.7-1.0 N*m; joint 1's 4.1, set by a hold with qd = 0, is unchanged) and find 0.3 s pulses
-on joints 2-3 at rest sooner, but find the first real push of push_pose_2 later (96 ms instead
-of 84), lose push 2 and delay push 4 (54-76 ms instead of 44); the false alarm count stays 1.
+benchmarks/results/detection_real_friction.json, rerun with the creep rule below): the standstill
+scheme (momentum L = 40 /s) with the observers' Coulomb term evaluated with another sign at
+detection, the model identified as always (tanh(qd / 0.002)). The model's own sign is best. The
+dead band derived from the at-rest velocity noise is ~2-3e-4 rad/s (the UR's qd reads exactly 0 at
+settled rest: RMS <= 1.4e-5 rad/s), so it acts like the exact sign on the relaxation after a stop:
+rest band of joint 2 6.6 N*m (2.0 with the model's sign), 3 leave-one-run-out false alarms. Wider
+signs (smooth v_s 0.005-0.02, dead band 1e-3 and 3e-3) give the model's rest bands (4.06 2.01 0.62
+0.44 0.71 1.04 N*m) and no false alarm, but find the real pushes of push_pose_2 later (push 1 96 ms
+instead of 84, push 2 20-62 instead of 10, push 3 40 instead of 20). Before the creep rule they
+narrowed the rest bands of joints 2-3 (3.8 -> 2.2-2.3, 2.1 -> 0.7-1.0 N*m): the creep rule keeps
+the same relaxation samples out of the fit with the model's sign. The exact sign: bands up to
+14.9 N*m, 1 false alarm, push 6 150 ms.
+
+Creep rule (issue 11; ``--creep 0 1 1.5 2 3 5``, results in benchmarks/results/detection_real_creep.json):
+the standstill scheme (momentum L = 40 /s) with and without "settled means the arm has stopped
+creeping" (while settling, any |qd_i| above the creep velocity, creep_factor x the settled arm's
+velocity-noise ceiling of the fit runs, restarts the settle timer). Without it, one
+leave-one-run-out false alarm: 19_09_27-15_11_06 at 0.253 s, its baseline captured at 0.225 s
+while joint 2 still creeps (up to 1.4e-3 rad/s, under rest_velocity). With the default factor 1.5
+(creep velocity 3.0 0.4 4.5 4.5 3.0 4.5 e-4 rad/s): none; that run's baseline waits until 0.69 s
+(19_10_01-13_51_41: 0.37 s; the 25 other runs unchanged at 0.23 s). The fit's settled samples no
+longer take in the creep after stops, so the rest bands of joints 2-4 narrow (3.80 2.11 0.53 ->
+2.00 0.62 0.44 N*m): push_pose_2 84/280/-/44/50/34 -> 84/10/20/44/20/34 ms, events before the
+onset 0/1/1/0/0/0 -> 0/1/0/0/0/0 (push 2's restart 1 s before its onset: joint 3 still relaxes
+from push 1 at 2-3e-4 rad/s, within its creep velocity); smallest 0.3 s-rise pulse found within
+100 ms at rest, joints 2-3: -/20 -> 20/5 N*m. Factors 1-5 all give no false alarm; 3 and 5 find
+push 2 (and 5 push 3) late again.
 """
 from __future__ import annotations
 

@@ -197,7 +197,8 @@ def test_ur10e_velocity_reads_zero_at_settled_rest(bench, ur10e_data):
     runs (the standstill scheme's, command unchanged) the measured qd reads exactly 0 in nearly
     every sample, so tanh(qd / 0.002) is 0 there already, and the dead band derived from it
     (5 RMS or the largest |qd|) is below 1e-3 rad/s: it acts like the exact sign on the
-    relaxation after a stop (measured: rest band of joint 2 17.9 N*m instead of 3.8)."""
+    relaxation after a stop (measured with the creep rule: rest band of joint 2 6.6 N*m instead of
+    2.0; before it 17.9 instead of 3.8)."""
     import _real_standstill as rs
     from mbcd.detection.standstill import command_signal, detection_friction_sign, rest_velocity_noise
 

@@ -360,3 +360,36 @@ def test_creep_velocity_json_round_trip_and_old_files_read_as_off(tmp_path):
     assert [e.time for e in ev_old] == [e.time for e in ev_off] and ev_old  # the creeping start's alarm
     with pytest.raises(InputError, match="creep_velocity"):
         StandstillThresholds(thr.motion, thr.rest_bound, creep_velocity=[-1e-4, 1e-4])
+
+
+def test_fused_detector_of_the_monitor_keeps_the_creep_rule():
+    """The live monitor steps a C++ MultiDetector built from each channel's ``channel()``
+    (mbcd.workflow.monitor): its config carries the creep velocity, so on a creeping start it
+    stays quiet like the batch path, and a config without it raises the start-up alarm."""
+    from mbcd import _core
+
+    runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(4))]
+    thr, off = _fit(runs), _fit(runs, creep_factor=None)
+    r, c = _creeping_start(50)
+    for th in (thr, off):
+        multi = _core.MultiDetector([th.channel()])
+        first = None
+        for k in range(r.t.size):
+            s = multi.step(r.tau_d[k][None, :], r.qd[k], r.qdd[k], r.t[k], c[k])
+            if str(s).endswith("DETECTED"):
+                first = r.t[k]
+                break
+        batch = th.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)
+        assert first == batch.first_time
+        assert (first is None) == (th is thr)
+
+
+def test_fit_options_creep_factor_is_checked():
+    from mbcd.workflow.schemes import FitOptions
+
+    FitOptions(scheme="standstill", creep_factor=0.0).check()
+    FitOptions(scheme="auto", creep_factor=2.0).check()
+    with pytest.raises(InputError, match="creep_factor"):
+        FitOptions(scheme="standstill", creep_factor=-1.0).check()
+    with pytest.raises(InputError, match="creep_factor tune the standstill scheme"):
+        FitOptions(scheme="friction-aware", creep_factor=1.5).check()

@@ -41,9 +41,9 @@ _RATE_SCHEMES = ("static", "friction-aware", "standstill")
 #: the identified model's own. Measured (benchmarks/detection_real.py --friction,
 #: benchmarks/detection.py --friction): no other sign is better on every measure. On the real
 #: UR10e the velocity reads 0 at settled rest, so a dead band from its noise acts as the exact
-#: sign (rest bands up to 4.7x wider); wider signs narrow the rest bands of joints 2-3 but find
-#: the real pushes later. On the virtual UR10e every other sign widens the wrists' rest bands
-#: and raises false alarms.
+#: sign (rest bands up to 3.9x wider, 3 leave-one-run-out false alarms); wider signs give the same
+#: rest bands (with the standstill creep rule) but find the real pushes later. On the virtual
+#: UR10e every other sign widens the wrists' rest bands and raises false alarms.
 DEFAULT_DETECTION_FRICTION = "model"
 
 
@@ -57,7 +57,10 @@ class FitOptions:
     :data:`mbcd.detection.standstill.DETECTION_FRICTION_SIGNS`; 'model': the identified sign;
     None: :data:`DEFAULT_DETECTION_FRICTION`), with ``friction_sign_velocity`` rad/s (None: for a
     dead band, derived from the fit runs' at-rest velocity noise). It is stored in the
-    thresholds' observer tuning, so detection applies the sign the bounds were fitted with."""
+    thresholds' observer tuning, so detection applies the sign the bounds were fitted with.
+    ``creep_factor`` (standstill): the creep velocity in units of the settled arm's velocity
+    noise ceiling (None: :data:`mbcd.detection.standstill.DEFAULT_CREEP_FACTOR`; 0: no creep
+    rule, the baseline is captured settle_time s after the rest entry even while the arm creeps)."""
 
     scheme: str = DEFAULT_SCHEME
     margin: Optional[float] = None
@@ -67,6 +70,7 @@ class FitOptions:
     settle_time: Optional[float] = None
     friction_sign: Optional[str] = None
     friction_sign_velocity: Optional[float] = None
+    creep_factor: Optional[float] = None
 
     def check(self) -> None:
         from ..detection.standstill import DETECTION_FRICTION_SIGNS
@@ -78,6 +82,8 @@ class FitOptions:
                              f"{', '.join(DETECTION_FRICTION_SIGNS)}")
         if self.margin is not None and self.false_alarm_rate is not None:
             raise InputError("--margin and --false-alarm-rate both set the bound level; expected one of them")
+        if self.creep_factor is not None and not (self.creep_factor >= 0 and np.isfinite(self.creep_factor)):
+            raise InputError(f"creep_factor {self.creep_factor!r}; expected a finite number >= 0 (0: no creep rule)")
         if self.false_alarm_rate is not None:
             if not (self.false_alarm_rate > 0 and np.isfinite(self.false_alarm_rate)):
                 raise InputError(f"--false-alarm-rate {self.false_alarm_rate!r}; expected a rate > 0 per hour")
@@ -85,8 +91,8 @@ class FitOptions:
                 raise InputError(f"--false-alarm-rate is not available for --scheme {self.scheme} (its LP fit "
                                  f"has no tail model); expected --scheme {', '.join(_RATE_SCHEMES)}, or --margin")
         if self.scheme not in ("standstill", "auto"):
-            given = [o for o, v in (("--rest-velocity", self.rest_velocity), ("--settle-time", self.settle_time))
-                     if v is not None]
+            given = [o for o, v in (("--rest-velocity", self.rest_velocity), ("--settle-time", self.settle_time),
+                                    ("creep_factor", self.creep_factor)) if v is not None]
             if given:
                 raise InputError(f"{' and '.join(given)} tune the standstill scheme; expected --scheme standstill")
 
@@ -186,7 +192,8 @@ def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id
         fit, args = StandstillThresholds.fit, (im.friction["fc"],)
         kw["commands"] = commands
         kw.update({k: v for k, v in (("rest_velocity", options.rest_velocity),
-                                      ("settle_time", options.settle_time)) if v is not None})
+                                      ("settle_time", options.settle_time),
+                                      ("creep_factor", options.creep_factor)) if v is not None})
     if options.false_alarm_rate is not None:
         if not _accepts(fit, "false_alarm_rate"):
             raise InputError(f"--false-alarm-rate: this version of the {s} fit ({fit.__qualname__}) takes no "
