@@ -46,7 +46,7 @@ def monitor(
     if port != opt.RTDE_PORT:
         raise InputError(f"--port {port}: ur_rtde's RTDEReceiveInterface connects to port {opt.RTDE_PORT} only; "
                          "give the robot (or `mbcd serve`) its own --host instead")
-    if rtde is None and (timing is not None or rt_priority is not None):
+    if rtde is None and (timing is not None or rt_priority):
         raise InputError("--timing and --rt-priority are for --rtde HOST; expected them with --rtde")
     for p in (events, record, timing):
         if p is not None:
@@ -61,10 +61,10 @@ def monitor(
     events_file = None if events is None else open(events, "w")
     command = None if on_event is None else EventCommand(on_event)
     live = _LiveView(m) if sys.stdout.isatty() else None
-    if rt_priority is not None:  # before ur_rtde starts its receive thread: the thread inherits it
-        from mbcd.sim.rtde_server import set_realtime
+    from mbcd.sim.rtde_server import DEFAULT_RT_PRIORITY, apply_realtime
 
-        set_realtime(rt_priority)
+    # before ur_rtde starts its receive thread (it inherits the policy); --stdin: no clock to keep
+    restore = apply_realtime(rt_priority if rtde else 0, DEFAULT_RT_PRIORITY["monitor"], status)
     if gc_freeze:  # a full collection during the run then skips the objects of the loaded modules
         gc.freeze()
     pauses = GcPauses().install()
@@ -91,6 +91,7 @@ def monitor(
     except KeyboardInterrupt:
         status("stopped")
     finally:
+        restore()
         pauses.remove()
         if gc_freeze:  # back to the collector: shutdown then frees them (no leak reports)
             gc.unfreeze()

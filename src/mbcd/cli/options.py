@@ -187,5 +187,6 @@ GcFreeze = Annotated[bool, typer.Option(
     "--gc-freeze/--no-gc-freeze", help="freeze the objects of the setup out of the garbage collector's reach before "
     "the run")]
 RtPriority = Annotated[Optional[int], typer.Option(
-    "--rt-priority", help="run under the real-time scheduler (SCHED_FIFO; threads started later, e.g. ur_rtde's "
-    "receive thread, inherit it) at this priority, 1-99 (needs root or an rtprio limit)")]
+    "--rt-priority", help="real-time scheduler (SCHED_FIFO; threads started later, e.g. ur_rtde's receive thread, "
+    "inherit it) at this priority, 1-99 (needs root or an rtprio limit); default: tried (serve 10, monitor 11), "
+    "else the normal scheduler with a note; 0: the normal scheduler")]

@@ -42,7 +42,7 @@ def serve(
     from mbcd.io.atomic import check_writable
     from mbcd.io.rtde_stream import write_timing
     from mbcd.robots import load_robot
-    from mbcd.sim.rtde_server import RtdeServer
+    from mbcd.sim.rtde_server import DEFAULT_RT_PRIORITY, RtdeServer, apply_realtime
     from mbcd.workflow.monitor import build_served_run, check_loopback
 
     if noise not in ("on", "off"):
@@ -56,10 +56,13 @@ def serve(
     run, meta = build_served_run(load_robot(robot), trajectory=trajectory, preset=preset, duration=duration,
                                  rate=rate, collisions=collision, noise=noise == "on", payload=payload, seed=seed,
                                  keep=log is not None)
+    # before the server starts its listener and session threads: they inherit the policy
+    restore = apply_realtime(rt_priority, DEFAULT_RT_PRIORITY["serve"],
+                             lambda text: err_console.print(f"serve: {text}", highlight=False))
     try:
-        server = RtdeServer(run, rate, host=host, port=rtde_port, min_gap=catch_up_gap, gc_freeze=gc_freeze,
-                            rt_priority=rt_priority)
+        server = RtdeServer(run, rate, host=host, port=rtde_port, min_gap=catch_up_gap, gc_freeze=gc_freeze)
     except OSError as exc:
+        restore()
         raise InputError(f"cannot serve on {host}:{rtde_port} ({exc.strerror or exc}); expected a free port, "
                          "or another --host in 127.0.0.0/8") from None
     err_console.print(f"serving the virtual {robot} over RTDE on {host}:{server.port}; the run "
@@ -74,6 +77,7 @@ def serve(
             write_log(run.log(meta), log, overwrite=overwrite)
         if timing is not None:
             write_timing(timing, server.timing(), overwrite=overwrite)
+        restore()
     summary["log"] = None if log is None else str(log)
     if as_json:
         print_json(summary)
