@@ -271,3 +271,36 @@ def test_served_push_is_detected_live_and_every_drop_is_a_gap_in_the_recording(d
     assert summary["dropped"] == gaps == missing == causes["dropped"]
     assert causes["server_burst"] + causes["client_stall"] + causes["receiver"] == causes["dropped"]
     assert causes["server_burst"] == 0  # catch-up sends are spaced (min gap 0.5 ms)
+
+
+def test_realtime_default_falls_back_with_a_note_and_restores(monkeypatch):
+    """--rt-priority: None tries SCHED_FIFO and falls back with one note where not permitted; a
+    given priority that is not permitted is an InputError; 0 changes nothing; the policy is
+    restored after the run."""
+    import os
+
+    from mbcd.errors import InputError
+    from mbcd.sim import rtde_server as rs
+
+    calls, notes = [], []
+
+    def denied(pid, policy, param):
+        calls.append((policy, param.sched_priority))
+        if policy == os.SCHED_FIFO:
+            raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", denied)
+    restore = rs.apply_realtime(None, 11, notes.append)
+    restore()
+    assert calls == [(os.SCHED_FIFO, 11)] and len(notes) == 1 and "normal scheduler" in notes[0]
+    with pytest.raises(InputError, match="not permitted"):
+        rs.apply_realtime(12, 11, notes.append)
+    calls.clear()
+    rs.apply_realtime(0, 11, notes.append)()
+    assert calls == [] and len(notes) == 1
+
+    monkeypatch.setattr(os, "sched_setscheduler", lambda pid, policy, param: calls.append((policy, param.sched_priority)))
+    before = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+    restore = rs.apply_realtime(None, 11, notes.append)
+    restore()
+    assert calls == [(os.SCHED_FIFO, 11), before] and "SCHED_FIFO priority 11" in notes[-1]
