@@ -14,13 +14,13 @@ import base64
 import io
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_not_blank
 
 REPO = Path(__file__).resolve().parents[1]
 TOP_KEYS = {"config", "excitation", "drive_gains", "identification", "validation", "observers", "detection",
@@ -207,31 +207,9 @@ def test_demo_report_files_and_figures(demo):
             assert (cfg.out / f"model_{m}.json").exists()
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        p = shutil.which(name)
-        if p:
-            return p
-    return None
-
-
-def test_report_renders_in_headless_chromium(demo, tmp_path):
-    from PIL import Image
-
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("Chromium is not installed (apt-get install chromium): cannot render report.html")
+def test_report_renders_in_headless_chromium(demo, tmp_path, screenshot):
     _, _, path, _ = demo
-    shot = tmp_path / "report.png"
-    proc = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={shot}",
-                           "--window-size=1200,2000", "--hide-scrollbars", path.resolve().as_uri()],
-                          capture_output=True, text=True, timeout=120)
-    assert shot.exists(), proc.stderr[-2000:]
-    img = np.asarray(Image.open(shot).convert("L"), float)
-    assert img.shape == (2000, 1200)
-    assert img.std() > 20.0, "screenshot looks blank"
-    # text, tables and at least one figure: a good share of the page is not white
-    assert (img < 200).mean() > 0.02
+    assert_not_blank(screenshot(path, tmp_path / "report.png"))
 
 
 @pytest.mark.slow

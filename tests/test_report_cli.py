@@ -12,13 +12,12 @@ import base64
 import io
 import json
 import re
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 from test_cli_detect import mbcd
+from conftest import assert_not_blank
 
 pytest.importorskip("mujoco")
 
@@ -183,29 +182,8 @@ def test_missing_files_are_one_line_errors(d, tmp_path):
     assert not (out / "report.html").exists()
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        p = shutil.which(name)
-        if p:
-            return p
-    return None
-
-
-def test_report_renders_in_headless_chromium(d, full, tmp_path):
-    from PIL import Image
-
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("Chromium is not installed (apt-get install chromium): cannot render report.html")
-    shot = tmp_path / "report.png"
-    proc = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={shot}",
-                           "--window-size=1200,2000", "--hide-scrollbars", (d / "rep" / "report.html").as_uri()],
-                          capture_output=True, text=True, timeout=120)
-    assert shot.exists(), proc.stderr[-2000:]
-    img = np.asarray(Image.open(shot).convert("L"), float)
-    assert img.shape == (2000, 1200)
-    assert img.std() > 20.0, "screenshot looks blank"
-    assert (img < 200).mean() > 0.02  # text, tables and a figure: a good share of the page is not white
+def test_report_renders_in_headless_chromium(d, full, tmp_path, screenshot):
+    assert_not_blank(screenshot(d / "rep" / "report.html", tmp_path / "report.png"))
 
 
 def test_report_on_the_real_ur10e(ur10e_data, tmp_path):
