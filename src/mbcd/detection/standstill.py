@@ -18,9 +18,9 @@ start, where the arm may have stopped just before), any |qd_i| above ``creep_vel
 (rad/s) restarts the settle timer, so the baseline is not captured while the arm still relaxes
 at a velocity below ``rest_velocity`` (on the real UR10e up to 1.4e-3 rad/s for 0.3-0.5 s at a
 log start, while at settled rest its qd reads exactly 0 in 97-100 % of the samples). The fit
-sets ``creep_velocity_i = creep_factor * v_i``, v_i the settled arm's velocity-noise ceiling of
-the fit runs (:func:`rest_noise_velocity`: the larger of 5x the RMS and the largest |qd_i| at
-settled rest). Once at rest the creep velocity plays no part. The wait is not limited in time:
+sets ``creep_velocity_i = creep_factor * v_i`` (at most rest_velocity: off), v_i the settled
+arm's velocity-noise ceiling of the fit runs (:func:`rest_noise_velocity`: the larger of 5x the
+RMS and the largest |qd_i| at settled rest). Once at rest the creep velocity plays no part. The wait is not limited in time:
 while settling the motion bounds apply, so an arm that never stops creeping is watched as by
 the friction-aware scheme.
 
