@@ -280,7 +280,7 @@ def test_realtime_default_falls_back_with_a_note_and_restores(monkeypatch):
     import os
 
     from mbcd.errors import InputError
-    from mbcd.sim import rtde_server as rs
+    from mbcd import _realtime as rs
 
     calls, notes = [], []
 

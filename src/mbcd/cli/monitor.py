@@ -61,7 +61,7 @@ def monitor(
     events_file = None if events is None else open(events, "w")
     command = None if on_event is None else EventCommand(on_event)
     live = _LiveView(m) if sys.stdout.isatty() else None
-    from mbcd.sim.rtde_server import DEFAULT_RT_PRIORITY, apply_realtime
+    from mbcd._realtime import DEFAULT_RT_PRIORITY, apply_realtime
 
     # before ur_rtde starts its receive thread (it inherits the policy); --stdin: no clock to keep
     restore = apply_realtime(rt_priority if rtde else 0, DEFAULT_RT_PRIORITY["monitor"], status)

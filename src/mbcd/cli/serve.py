@@ -42,7 +42,8 @@ def serve(
     from mbcd.io.atomic import check_writable
     from mbcd.io.rtde_stream import write_timing
     from mbcd.robots import load_robot
-    from mbcd.sim.rtde_server import DEFAULT_RT_PRIORITY, RtdeServer, apply_realtime
+    from mbcd._realtime import DEFAULT_RT_PRIORITY, apply_realtime
+    from mbcd.sim.rtde_server import RtdeServer
     from mbcd.workflow.monitor import build_served_run, check_loopback
 
     if noise not in ("on", "off"):
