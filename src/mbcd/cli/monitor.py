@@ -23,7 +23,7 @@ def monitor(
     stdin: bool = typer.Option(False, "--stdin", help="read project-CSV lines (header first) from stdin"),
     model: StoredModel = None,
     duration: Optional[float] = typer.Option(None, "--duration", help="stop after this many s of robot time"),
-    events: Optional[Path] = typer.Option(None, "--events", help="append each event as a JSON line to this file"),
+    events: Optional[Path] = typer.Option(None, "--events", help="write each event as a JSON line to this file (flushed per event)"),
     record: Optional[Path] = typer.Option(None, "--record", help="write the stream as the project CSV"),
     on_event: Optional[str] = typer.Option(None, "--on-event", metavar="CMD", help="run CMD once per event (not "
                                            "waited for; the event JSON is in $MBCD_EVENT)"),
@@ -36,21 +36,10 @@ def monitor(
     as_json: AsJson = False,
 ) -> None:
     """Detect collisions live, sample by sample; each event is one JSON line on stdout."""
-    from mbcd.errors import InputError
-    from mbcd.io.atomic import check_writable
     from mbcd.io.rtde_stream import CsvLineSource, GcPauses, StreamRecorder, UrRtdeSource, write_timing
     from mbcd.workflow.monitor import EventCommand, load_monitor, run_monitor
 
-    if (rtde is None) == (not stdin):
-        raise InputError("expected one source: --rtde HOST or --stdin")
-    if port != opt.RTDE_PORT:
-        raise InputError(f"--port {port}: ur_rtde's RTDEReceiveInterface connects to port {opt.RTDE_PORT} only; "
-                         "give the robot (or `mbcd serve`) its own --host instead")
-    if rtde is None and (timing is not None or rt_priority):
-        raise InputError("--timing and --rt-priority are for --rtde HOST; expected them with --rtde")
-    for p in (events, record, timing):
-        if p is not None:
-            check_writable(p, overwrite)
+    _check_options(rtde, stdin, port, timing, rt_priority, (events, record, timing), overwrite)
     m = load_monitor(thresholds, model, rate=frequency)
     status = lambda text: err_console.print(f"monitor: {text}", highlight=False)  # noqa: E731
     source = (UrRtdeSource(rtde, frequency=frequency, reconnect=reconnect, on_status=status) if rtde
@@ -69,18 +58,7 @@ def monitor(
         gc.freeze()
     pauses = GcPauses().install()
 
-    def emit(e):
-        line = e.to_json()
-        if live is not None:
-            live.event(e)
-        else:
-            typer.echo(line)
-        if events_file is not None:
-            events_file.write(line + "\n")
-            events_file.flush()
-        if command is not None:
-            command(e)
-
+    emit = _emitter(live, events_file, command)
     try:
         if live is not None:
             with live:
@@ -107,6 +85,40 @@ def monitor(
     else:
         err_console.print(f"monitor: {s['samples']} samples, {s['dropped']} dropped, {s['events']} event(s), "
                           f"latency p50 {_ms(s['latency_ms_p50'])} / p99 {_ms(s['latency_ms_p99'])} ms", highlight=False)
+
+
+def _check_options(rtde, stdin, port, timing, rt_priority, outputs, overwrite) -> None:
+    """The source and output checks, before anything connects or is written."""
+    from mbcd.errors import InputError
+    from mbcd.io.atomic import check_writable
+
+    if (rtde is None) == (not stdin):
+        raise InputError("expected one source: --rtde HOST or --stdin")
+    if port != opt.RTDE_PORT:
+        raise InputError(f"--port {port}: ur_rtde's RTDEReceiveInterface connects to port {opt.RTDE_PORT} only; "
+                         "give the robot (or `mbcd serve`) its own --host instead")
+    if rtde is None and (timing is not None or rt_priority):
+        raise InputError("--timing and --rt-priority are for --rtde HOST; expected them with --rtde")
+    for p in outputs:
+        if p is not None:
+            check_writable(p, overwrite)
+
+
+def _emitter(live, events_file, command):
+    """The per-event action: the live view or a JSON line on stdout, the --events file (flushed
+    per event) and the --on-event command."""
+    def emit(e):
+        line = e.to_json()
+        if live is not None:
+            live.event(e)
+        else:
+            typer.echo(line)
+        if events_file is not None:
+            events_file.write(line + "\n")
+            events_file.flush()
+        if command is not None:
+            command(e)
+    return emit
 
 
 def _ms(v) -> str:
