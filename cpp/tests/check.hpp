@@ -35,3 +35,13 @@ inline int finish(const char* name) {
 #define CHECK_NEAR(a, b, tol)                                                                      \
   ::mbcd_test::check(std::abs((a) - (b)) <= (tol), #a " ~ " #b, __FILE__, __LINE__,               \
                      "(" + std::to_string(a) + " vs " + std::to_string(b) + ", tol " + std::to_string(tol) + ")")
+// printf-style message: CHECKF(cond, "fmt", args...)
+#define CHECKF(cond, ...)                                                  \
+  do {                                                                     \
+    if (!(cond)) {                                                         \
+      ++::mbcd_test::failures();                                           \
+      std::fprintf(stderr, "FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond); \
+      std::fprintf(stderr, __VA_ARGS__);                                   \
+      std::fprintf(stderr, "\n");                                          \
+    }                                                                      \
+  } while (0)

@@ -17,16 +17,7 @@
 #include "mbcd/dynamics.hpp"
 #include "mbcd/observers/all.hpp"
 
-static int g_failures = 0;
-#define CHECK(cond, ...)                                                   \
-  do {                                                                     \
-    if (!(cond)) {                                                         \
-      ++g_failures;                                                        \
-      std::fprintf(stderr, "FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond); \
-      std::fprintf(stderr, __VA_ARGS__);                                   \
-      std::fprintf(stderr, "\n");                                          \
-    }                                                                      \
-  } while (0)
+#include "check.hpp"
 
 using mbcd::Matrix;
 using mbcd::Vector;
@@ -101,11 +92,11 @@ void check_terms(const mbcd::Model& model, const char* name) {
     mbcd::gravity(model, ref, q, g);
     eM = std::max(eM, rel(M, Mr));
     eh = std::max(eh, rel(h, c + g));
-    CHECK((M - M.transpose()).cwiseAbs().maxCoeff() == 0.0, "%s: M not exactly symmetric", name);
+    CHECKF((M - M.transpose()).cwiseAbs().maxCoeff() == 0.0, "%s: M not exactly symmetric", name);
   }
   std::printf("%s: fused M max rel err %.3g, h = C qd + g max rel err %.3g\n", name, eM, eh);
-  CHECK(eM <= 1e-12, "%s: M differs from mass_matrix by %g (relative)", name, eM);
-  CHECK(eh <= 1e-12, "%s: h differs from coriolis + gravity by %g (relative)", name, eh);
+  CHECKF(eM <= 1e-12, "%s: M differs from mass_matrix by %g (relative)", name, eM);
+  CHECKF(eh <= 1e-12, "%s: h differs from coriolis + gravity by %g (relative)", name, eh);
 }
 
 void check_step(const mbcd::Model& model, const char* name) {
@@ -152,7 +143,7 @@ void check_step(const mbcd::Model& model, const char* name) {
     }
   }
   std::printf("%s: NDOB step vs explicit-gain eq. 18, max rel err %.3g\n", name, worst);
-  CHECK(worst <= 1e-9, "%s: NDOB step differs from eq. 18 by %g (relative)", name, worst);
+  CHECKF(worst <= 1e-9, "%s: NDOB step differs from eq. 18 by %g (relative)", name, worst);
 }
 
 }  // namespace
@@ -167,6 +158,6 @@ int main() {
   add_rotor_and_friction(odd);
   check_terms(odd, "odd_chain");
   check_step(odd, "odd_chain");
-  if (g_failures) std::fprintf(stderr, "%d failure(s)\n", g_failures);
-  return g_failures ? 1 : 0;
+  if (::mbcd_test::failures()) std::fprintf(stderr, "%d failure(s)\n", ::mbcd_test::failures());
+  return ::mbcd_test::failures() ? 1 : 0;
 }

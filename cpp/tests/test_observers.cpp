@@ -18,16 +18,7 @@
 #include "alloc_counter.hpp"
 
 // ---- minimal assertions
-static int g_failures = 0;
-#define CHECK(cond, ...)                                                   \
-  do {                                                                     \
-    if (!(cond)) {                                                         \
-      ++g_failures;                                                        \
-      std::fprintf(stderr, "FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond); \
-      std::fprintf(stderr, __VA_ARGS__);                                   \
-      std::fprintf(stderr, "\n");                                          \
-    }                                                                      \
-  } while (0)
+#include "check.hpp"
 
 using mbcd::Matrix;
 using mbcd::Vector;
@@ -149,7 +140,7 @@ void test_no_allocation(const mbcd::Model& model) {
       o.obs->reset();
       o.obs->step(log.q[0], log.qd[0], log.tau[0], 0.0);
       const long long after = mbcd_test::allocations();
-      CHECK(after == before, "%s (coriolis %d): %lld heap allocations in %zu steps", o.name.c_str(),
+      CHECKF(after == before, "%s (coriolis %d): %lld heap allocations in %zu steps", o.name.c_str(),
             static_cast<int>(cm), after - before, log.q.size());
     }
   }
@@ -164,7 +155,7 @@ void test_tracking(const mbcd::Model& model) {
     if (o.name == "direct" || o.name == "kalman_gm") continue;
     for (std::size_t k = 0; k < log.q.size(); ++k) o.obs->step(log.q[k], log.qd[k], log.tau[k], log.dt);
     const double err = (o.obs->estimate() - log.ext.back()).cwiseAbs().maxCoeff();
-    CHECK(err < 0.01 * A, "%s: error %.4g N*m after the step", o.name.c_str(), err);
+    CHECKF(err < 0.01 * A, "%s: error %.4g N*m after the step", o.name.c_str(), err);
   }
 }
 
@@ -172,28 +163,28 @@ void test_policies(const mbcd::Model& model) {
   const int n = model.nv();
   const Log log = make_log(model, 10, 1e-3, [](int, double) { return 0.0; });
   mbcd::MomentumObserver m(model, {Vector::Constant(n, 20.0)});
-  CHECK(m.status() == mbcd::StepStatus::kNotStarted, "status before the first call");
+  CHECKF(m.status() == mbcd::StepStatus::kNotStarted, "status before the first call");
   Vector q = log.q[0];
   q[0] = std::nan("");
   m.step(q, log.qd[0], log.tau[0], 1e-3);
-  CHECK(m.status() == mbcd::StepStatus::kHeldNonFinite && !m.initialized(), "NaN before init");
+  CHECKF(m.status() == mbcd::StepStatus::kHeldNonFinite && !m.initialized(), "NaN before init");
   const Vector& r0 = m.step(log.q[0], log.qd[0], log.tau[0], 1e-3);
-  CHECK(m.status() == mbcd::StepStatus::kInitialized && r0.isZero(0.0), "first call gives 0");
+  CHECKF(m.status() == mbcd::StepStatus::kInitialized && r0.isZero(0.0), "first call gives 0");
   m.step(log.q[1], log.qd[1], log.tau[1], 1e-3);
   const Vector held = m.estimate();
   m.step(q, log.qd[2], log.tau[2], 1e-3);
-  CHECK(m.status() == mbcd::StepStatus::kHeldNonFinite && m.estimate() == held, "NaN holds the estimate");
+  CHECKF(m.status() == mbcd::StepStatus::kHeldNonFinite && m.estimate() == held, "NaN holds the estimate");
   m.step(log.q[2], log.qd[2], log.tau[2], 0.0);
-  CHECK(m.status() == mbcd::StepStatus::kHeldBadDt && m.estimate() == held, "dt = 0 holds");
+  CHECKF(m.status() == mbcd::StepStatus::kHeldBadDt && m.estimate() == held, "dt = 0 holds");
   m.step(log.q[2], log.qd[2], log.tau[2], 1e-3);
-  CHECK(m.status() == mbcd::StepStatus::kOk, "valid sample after a held one");
+  CHECKF(m.status() == mbcd::StepStatus::kOk, "valid sample after a held one");
   bool threw = false;
   try {
     mbcd::MomentumObserver bad(model, {Vector::Constant(n, -1.0)});
   } catch (const std::invalid_argument&) {
     threw = true;
   }
-  CHECK(threw, "negative gain is rejected");
+  CHECKF(threw, "negative gain is rejected");
 }
 
 void test_van_loan(const mbcd::Model& model) {
@@ -213,13 +204,13 @@ void test_van_loan(const mbcd::Model& model) {
     Q(i, n + i) = Q(n + i, i) = kc.q_omega[i] * dt * dt / 2.0;
     Q(n + i, n + i) = kc.q_omega[i] * dt;
   }
-  CHECK((k.phi() - phi).cwiseAbs().maxCoeff() < 1e-14, "Phi of the random walk");
-  CHECK((k.q_discrete() - Q).cwiseAbs().maxCoeff() < 1e-12 * Q.cwiseAbs().maxCoeff(), "Van Loan Q_d: err %g",
+  CHECKF((k.phi() - phi).cwiseAbs().maxCoeff() < 1e-14, "Phi of the random walk");
+  CHECKF((k.q_discrete() - Q).cwiseAbs().maxCoeff() < 1e-12 * Q.cwiseAbs().maxCoeff(), "Van Loan Q_d: err %g",
         (k.q_discrete() - Q).cwiseAbs().maxCoeff());
   // expm of a scalar-like matrix against exp()
   Matrix a = Matrix::Identity(3, 3) * -3.7, out(3, 3), w1(3, 3), w2(3, 3);
   mbcd::detail::expm_taylor(a, out, w1, w2, 16);
-  CHECK(std::abs(out(0, 0) - std::exp(-3.7)) < 1e-14, "expm: %g vs %g", out(0, 0), std::exp(-3.7));
+  CHECKF(std::abs(out(0, 0) - std::exp(-3.7)) < 1e-14, "expm: %g vs %g", out(0, 0), std::exp(-3.7));
 }
 
 void test_coriolis_options(const mbcd::Model& model) {
@@ -233,7 +224,7 @@ void test_coriolis_options(const mbcd::Model& model) {
     const Vector& rb = b.step(log.q[k], log.qd[k], log.tau[k], log.dt);
     err = std::max(err, (ra - rb).cwiseAbs().maxCoeff());
   }
-  CHECK(err < 1e-6, "C^T qd analytic vs eq. 37 in the momentum observer: %g N*m", err);
+  CHECKF(err < 1e-6, "C^T qd analytic vs eq. 37 in the momentum observer: %g N*m", err);
 }
 
 }  // namespace
@@ -245,8 +236,8 @@ int main() {
   test_policies(model);
   test_van_loan(model);
   test_coriolis_options(model);
-  if (g_failures) {
-    std::fprintf(stderr, "%d check(s) failed\n", g_failures);
+  if (::mbcd_test::failures()) {
+    std::fprintf(stderr, "%d check(s) failed\n", ::mbcd_test::failures());
     return 1;
   }
   std::printf("test_observers: all checks passed\n");
