@@ -47,6 +47,16 @@ def mbcd(*args, check=True, subprocess_=False):
     return p
 
 
+def one_line_error(p, *needles):
+    """``p`` (an mbcd() result) failed with exit 2 and exactly one ``error: ...`` line on stderr
+    that contains every needle."""
+    assert p.returncode == 2, p.stdout
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+    for s in needles:
+        assert s in lines[0], lines[0]
+
+
 @pytest.fixture(scope="module")
 def sim_files(tmp_path_factory):
     """model.json (nominal UR10e parameters, written by IdentifiedModel), two collision-free

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from test_cli_detect import mbcd
+from test_cli_detect import one_line_error as _one_line_error
 
 pytest.importorskip("mujoco")
 
@@ -48,14 +49,6 @@ def d(tmp_path_factory):
 
 def _detect(thr, run, *extra):
     return json.loads(mbcd("detect", "--thresholds", thr, "--data", run, "--json", *extra).stdout)
-
-
-def _one_line_error(p, *needles):
-    assert p.returncode == 2, p.stdout
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
-    for s in needles:
-        assert s in lines[0], lines[0]
 
 
 def test_several_observers_fit_one_file_and_detect_by_or(d):

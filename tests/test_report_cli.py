@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from test_cli_detect import mbcd
+from test_cli_detect import one_line_error as _one_line_error
 from conftest import assert_not_blank
 
 pytest.importorskip("mujoco")
@@ -60,14 +61,6 @@ def d(tmp_path_factory):
 
 def _pngs(html: str) -> list[bytes]:
     return [base64.b64decode(b) for b in re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)]
-
-
-def _one_line_error(p, *needles):
-    assert p.returncode == 2, p.stdout
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
-    for s in needles:
-        assert s in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")
