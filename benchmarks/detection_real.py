@@ -81,6 +81,19 @@ onset 0/1/1/0/0/0 -> 0/1/0/0/0/0 (push 2's restart 1 s before its onset: joint 3
 from push 1 at 2-3e-4 rad/s, within its creep velocity); smallest 0.3 s-rise pulse found within
 100 ms at rest, joints 2-3: -/20 -> 20/5 N*m. Factors 1-5 all give no false alarm; 3 and 5 find
 push 2 (and 5 push 3) late again.
+
+Settle gate (issue 11; ``--settle-gate 0 0.25 0.5 0.75 1``, results in
+benchmarks/results/detection_real_gate.json, L = 80 /s in detection_real_gate_L80.json): "settled
+means the estimate has stopped changing" (while settling, any |tau_d_i - b_i| above settle_gate x
+rest_bound_i restarts the settle timer; b follows tau_d through the 0.05 s low-pass). The fit runs
+twice (without the gate, then with the gate scaled by the first band; a third pass changes nothing
+at L = 40, at L = 80 it widens joint 1 4.32 -> 4.53). Default 0.5 (half the band, as the drift
+gate's argument). L = 40: LORO false alarms 0 -> 0; push_pose_2 84/10/20/44/20/34 -> 74/10/20/44/20/22
+ms, events before the onset 0/1/0/0/0/0 -> none (push 2's restart during joint 3's relaxation);
+rest bands 4.06 2.00 0.62 -> 3.74 2.00 0.57 N*m (the unload run's baseline waits 0.23 -> 0.38 s);
+rest time of the fit 78.6 -> 76.5 s; smallest pulses unchanged. 0.25: push 2 334 ms (the narrower
+joint-2 band 1.76 ... found late); 0.75 as 0.5; 1.0 keeps the early event. L = 80: the early event
+goes too (push 2 366 -> 10 ms), but push 1 74 -> 84 and push 4 32 -> 44 ms, joint 1 4.20 -> 4.32 N*m.
 """
 from __future__ import annotations
 
@@ -308,17 +321,25 @@ def main(argv=None) -> dict:
                          "units of the settled arm's velocity-noise ceiling, 0: no creep rule), momentum L=--gain, "
                          "the model's friction sign; writes --json (default "
                          "benchmarks/results/detection_real_creep.json)")
-    ap.add_argument("--gain", type=float, default=40.0, help="momentum gain L (1/s) of --friction and --creep")
+    ap.add_argument("--settle-gate", nargs="+", type=float, metavar="G",
+                    help="only compare settle gates of the standstill scheme (issue 11; while settling, "
+                         "|tau_d - baseline| > G x rest band restarts the settle timer, 0: off), momentum "
+                         "L=--gain, the model's friction sign; writes --json (default "
+                         "benchmarks/results/detection_real_gate.json)")
+    ap.add_argument("--gain", type=float, default=40.0,
+                    help="momentum gain L (1/s) of --friction, --creep and --settle-gate")
     args = ap.parse_args(argv)
     if args.friction:
         return friction_main(args)
     if args.creep:
         return creep_main(args)
+    if args.settle_gate:
+        return gate_main(args)
     if args.print_json:
         import json
 
         payload = json.loads(Path(args.print_json).read_text())
-        if "variants" in payload:  # a --friction or --creep results file
+        if "variants" in payload:  # a --friction, --creep or --settle-gate results file
             print_friction(payload["variants"], label=payload.get("label", "friction sign at detection"))
         else:
             print_tables(payload)
@@ -352,14 +373,16 @@ def main(argv=None) -> dict:
     return payload
 
 
-def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None, creep=None) -> dict:
+def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None, creep=None,
+                    gate=None) -> dict:
     """Issue 11: leave-one-run-out false alarms over every shared free run, the real pushes of
     push_pose_2 against onsets labelled from the current, and semi-synthetic torque pulses
     (benchmarks/_real_standstill.py) for the momentum observer with ``gain`` L (1/s), its
     friction evaluated with the detection-time sign ``friction`` (_real_standstill.friction_robot;
     "model": the identified sign). ``schemes``: a subset of _real_standstill.SCHEMES (default all;
     the sensitivity covers static / friction-aware / standstill among them). ``creep``: the
-    standstill fits' creep_factor (None: the library default; 0: no creep rule)."""
+    standstill fits' creep_factor (None: the library default; 0: no creep rule); ``gate``: their
+    settle_gate (None: the library default; 0: off)."""
     import _real_standstill as rs
 
     schemes = tuple(schemes or rs.SCHEMES)
@@ -370,14 +393,15 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
     fc = model.friction["fc"]
     runs = {n: rs.run_of(obs, log, k1, K, n) for n, (log, k1) in logs.items()}
     capture = {}
-    loro = rs.loro(runs, fc, settle, schemes, creep, capture)
+    loro = rs.loro(runs, fc, settle, schemes, creep, capture, gate)
     allr = list(runs.values())
-    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle, creep) for s in schemes}
+    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle, creep, gate) for s in schemes}
     e38_runs = {n: rs.run_of(None, log, k1, K, n)[0] for n, (log, k1) in logs.items()}
     eq38 = StaticThresholds.fit(list(e38_runs.values()), margin=0.1)
     push = rs.pushes(DATA, K, obs, thr, eq38)
     sens = rs.sensitivity(logs, runs, obs, K, fc, settle,
-                          schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes], creep=creep)
+                          schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes], creep=creep,
+                          gate=gate)
     st = thr["standstill"]
     return {"observer": f"momentum L={gain:g}/s", "friction_sign": friction, "friction_keys": fkeys,
             "runs": list(runs), "loro_false_alarms": loro, "push_pose_2": push,
@@ -386,6 +410,8 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
             "settle_time": st.settle_time, "startup_time": st.startup_time,
             "creep_factor": st.fit_info.get("creep_factor"),
             "creep_velocity": None if st.creep_velocity is None else st.creep_velocity.tolist(),
+            "settle_gate": st.fit_info.get("settle_gate"),
+            "rest_bound_passes": st.fit_info.get("rest_bound_passes"),
             "loro_first_capture_s": capture, "rest_seconds": st.fit_info["rest_seconds"]}
 
 
@@ -443,6 +469,33 @@ def creep_main(args) -> dict:
     return payload
 
 
+def gate_main(args) -> dict:
+    """--settle-gate: the standstill scheme with each settle gate (one model, the same logs);
+    prints one row per gate and writes the JSON."""
+    import _real_standstill as rs
+
+    if not DATA.is_dir():
+        sys.exit(f"skipped: {DATA} not found")
+    t0 = time.perf_counter()
+    model = identified_model()
+    logs = rs.load(DATA, K)
+    parts = {}
+    for g in args.settle_gate:
+        t1 = time.perf_counter()
+        key = "off" if g == 0 else f"{g:g}"
+        parts[key] = standstill_part(model, args.gain, "model", schemes=("standstill",), logs=logs, gate=g)
+        parts[key]["seconds"] = time.perf_counter() - t1
+        print_friction({key: parts[key]}, header=not len(parts) - 1, flush=True, label="settle gate")
+    payload = {"benchmark": "detection_real --settle-gate", "label": "settle gate", "machine": machine(),
+               "seconds": time.perf_counter() - t0, "observer": f"momentum L={args.gain:g}/s", "scheme": "standstill",
+               "drive_gains": K.tolist(), "model": {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign},
+               "variants": parts}
+    path = args.json or str(Path(__file__).resolve().parent / "results" / "detection_real_gate.json")
+    print(f"\n{payload['seconds']:.0f} s")
+    write_json(path, payload)
+    return payload
+
+
 def print_friction(parts: dict, header: bool = True, flush: bool = False,
                    label: str = "friction sign at detection") -> None:
     """One row per detection-time friction sign (or creep factor, ``label``): v (rad/s; the
@@ -455,7 +508,7 @@ def print_friction(parts: dict, header: bool = True, flush: bool = False,
         print("|---|---|---|---|---|---|---|---|")
     for v, p in parts.items():
         keys = p.get("friction_keys") or {}
-        vel = p.get("creep_velocity") if label == "creep factor" else keys.get("friction_sign_velocity")
+        vel = p.get("creep_velocity") if label in ("creep factor", "settle gate") else keys.get("friction_sign_velocity")
         vtxt = "-" if vel is None else " ".join(f"{1e4 * x:.1f}" for x in np.broadcast_to(vel, (6,)))
         fa = p["loro_false_alarms"]["standstill"]
         bad = ", ".join(f"{n} ({len(e)})" for n, e in fa.items() if e)

@@ -182,3 +182,36 @@ def test_export_cpp_writes_the_fitted_creep_velocity(tmp_path):
             assert "creep_velocity" not in rows
         else:
             assert rows["creep_velocity"].tolist() == creep
+
+
+def test_standstill_settle_gate_row_round_trips_and_is_absent_when_off(tmp_path):
+    """The settle gate (issue 11) in version 2 and 3 files: a row when on, none when off (0 or
+    inf: the file reads as before), a negative or NaN gate refused; export-cpp's rows carry a
+    fitted gate."""
+    from mbcd.detection.standstill import StandstillThresholds
+    from mbcd.workflow.controller import _channel_rows
+
+    lo, up = -np.arange(1.0, 7.0), np.arange(1.0, 7.0)
+    coef = np.zeros((3, 6))
+    kw = dict(reversal_velocity=0.05, rest_bound=np.full(6, 0.7), rest_velocity=0.01, settle_time=1.0,
+              startup_time=0.225, baseline_time=0.05, drift_time=1.0, drift_gate=0.8)
+    write_standstill_file(tmp_path / "g.txt", lo, up, coef, coef, settle_gate=0.5, **kw)
+    k = read_keyed_file(tmp_path / "g.txt")
+    assert k["settle_gate"] == [0.5] and k["version"] == [2.0]
+    for off in (0.0, np.inf):
+        write_standstill_file(tmp_path / "n.txt", lo, up, coef, coef, settle_gate=off, overwrite=True, **kw)
+        assert "settle_gate" not in read_keyed_file(tmp_path / "n.txt")
+    ss = ChannelRows("standstill", standstill_rows(None, lo, up, coef, coef, settle_gate=0.5, **kw), 1, 40.0)
+    write_multi_file(tmp_path / "m.txt", [ss, ChannelRows("static", static_rows(None, lo, up), 1, 5.0)])
+    _, blocks = read_channel_file(tmp_path / "m.txt")
+    assert blocks[0]["settle_gate"] == [0.5] and "settle_gate" not in blocks[1]
+    for bad in (-0.1, np.nan):
+        with pytest.raises(InputError, match="settle_gate"):
+            write_standstill_file(tmp_path / "bad.txt", lo, up, coef, coef, settle_gate=bad, **kw)
+    assert not (tmp_path / "bad.txt").exists()
+    z = np.zeros((3, 2))
+    motion = TimeVaryingThresholds([-5.0, -5.0], [5.0, 5.0], z, z)
+    for gate in (0.5, 0.0):
+        thr = StandstillThresholds(motion, [0.7, 0.4], startup_time=0.225, settle_gate=gate)
+        rows = dict(_channel_rows(thr, 40.0, "momentum", tmp_path / "t.txt")[0].rows)
+        assert (rows.get("settle_gate") == 0.5) if gate else "settle_gate" not in rows

@@ -237,8 +237,8 @@ def test_standstill_creep_rule_removes_the_log_start_false_alarm(bench, ur10e_da
     others = [runs[m] for m in runs if m != name]
     r, c = runs[name]
     capture = {}
-    for creep in (0, None):  # off, the library default
-        thr = rs.fit("standstill", [x for x, _ in others], [y for _, y in others], fc, settle, creep)
+    for creep in (0, None):  # off, the library default (the settle gate off: this isolates the creep rule)
+        thr = rs.fit("standstill", [x for x, _ in others], [y for _, y in others], fc, settle, creep, 0)
         ev = [e.time - r.t[0] for e in rs.detect(thr, r, c).events]
         mode = thr.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
         capture[creep] = r.t[np.flatnonzero(mode == 2)[0]] - r.t[0]
@@ -252,3 +252,47 @@ def test_standstill_creep_rule_removes_the_log_start_false_alarm(bench, ur10e_da
             mp = thr.trace(rp.tau_d, rp.t, qd=rp.qd, qdd=rp.qdd, command=cp)[3]
             assert rp.t[np.flatnonzero(mp == 2)[0]] - rp.t[0] == pytest.approx(thr.startup_time, abs=0.011)
     assert capture[0] == pytest.approx(0.225, abs=0.011) and 0.6 < capture[None] < 0.8, capture
+
+
+def test_standstill_settle_gate_removes_push_2s_early_event(bench, ur10e_data):
+    """Issue 11, the settle gate (settled = the estimate stopped changing): push_pose_2's monitor
+    restarts 1 s before push 2 while joint 3 still relaxes from push 1 (qd 2-3e-4 rad/s, within
+    its creep velocity; the estimate still moves), so without the gate (settle_gate 0) the
+    baseline is captured mid-relaxation and an event comes before push 2's onset. With the
+    default gate (half the rest band; fit on all 27 shared free runs, momentum L = 40 /s) every
+    push is found within 80 ms of its onset and nothing comes before; the left-out unload run
+    (its joint-1 current still moves at the log start with qd = 0) captures its baseline later
+    (benchmarks/detection_real.py --settle-gate: 0.23 -> 0.38 s)."""
+    import _real_standstill as rs
+    from mbcd.detection import StaticThresholds
+    from mbcd.observers import make_observer
+
+    model = bench.identified_model(ur10e_data)
+    logs = rs.load(ur10e_data, bench.K)
+    obs = make_observer("momentum", model.robot(), gain=40.0)
+    runs = {n: rs.run_of(obs, log, k1, bench.K, n) for n, (log, k1) in logs.items()}
+    fc, settle = model.friction["fc"], obs.settling_time
+    allr = list(runs.values())
+    eq38 = StaticThresholds.fit([rs.run_of(None, log, k1, bench.K, n)[0] for n, (log, k1) in logs.items()],
+                                margin=0.1)
+    thr = {g: rs.fit("standstill", [r for r, _ in allr], [c for _, c in allr], fc, settle, None, g)
+           for g in (0, None)}
+    p = rs.pushes(ur10e_data, bench.K, obs, {"off": thr[0], "gate": thr[None]}, eq38)["schemes"]
+    assert not thr[0].uses_settle_gate and thr[None].settle_gate == 0.5
+    assert p["off"]["events_before_onset"][1] >= 1, p["off"]
+    assert p["gate"]["events_before_onset"] == [0] * 6, p["gate"]
+    assert all(d is not None and 0 <= d <= 80 for d in p["gate"]["delay_ms"]), p["gate"]
+    # the fit's two passes: the first is the ungated fit; the gate narrows joint 1's band
+    passes = thr[None].fit_info["rest_bound_passes"]
+    np.testing.assert_allclose(passes[0], thr[0].rest_bound, rtol=1e-12)
+    assert thr[None].rest_bound[0] < thr[0].rest_bound[0]
+    name = next(n for n in runs if "unload" in n)
+    others = [runs[m] for m in runs if m != name]
+    r, c = runs[name]
+    first = {}
+    for g in (0, None):
+        th = rs.fit("standstill", [x for x, _ in others], [y for _, y in others], fc, settle, None, g)
+        mode = th.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
+        first[g] = r.t[np.flatnonzero(mode == 2)[0]] - r.t[0]
+        assert rs.detect(th, r, c).events == []
+    assert first[0] == pytest.approx(th.startup_time, abs=0.011) and first[None] > first[0] + 0.1, first

@@ -46,7 +46,8 @@ def _fit(runs, **kw):
 
 def test_rest_band_is_the_margin_rule_on_settled_deviations():
     runs = [_run(k, name=f"r{k}") for k in range(4)]
-    thr = _fit(runs, margin=0.2)
+    # without the settle gate: the rest time below is the arithmetic of the settle timers alone
+    thr = _fit(runs, margin=0.2, settle_gate=0)
     # the rest band: (1 + margin) max |tau_d - baseline| over the settled rest samples; the
     # noise is N(0, 0.2) / N(0, 0.05) over ~64 s at rest, so the max is ~3.6-4.5 sigma
     mx = np.asarray(thr.fit_info["rest_max_deviation"])
@@ -56,6 +57,10 @@ def test_rest_band_is_the_margin_rule_on_settled_deviations():
     assert thr.rest_bound[0] < 0.15 * FC[0]
     assert thr.fit_info["rest_seconds"] == pytest.approx(4 * (20.0 - 2.0 - 0.35 - 1.0), abs=1.0)
     assert thr.uses_command and np.all(thr.command_tolerance >= 0.05)
+    # with it (the default), white noise beyond half the band of the low-passed deviation
+    # (~3 sigma of tau_d - b with this margin) now and then restarts a settle timer: a little less rest
+    gated = _fit(runs, margin=0.2)
+    assert 0.8 * thr.fit_info["rest_seconds"] < gated.fit_info["rest_seconds"] <= thr.fit_info["rest_seconds"]
 
 
 def test_push_on_a_still_arm_found_at_its_onset_and_motion_is_quiet():
@@ -257,6 +262,7 @@ def test_friction_robot_applies_the_sign_to_a_copy_and_the_observer_uses_it():
 
 
 # -- the creep rule (issue 11: settled means the arm has stopped creeping) ---------------------
+# (the settle gate off: these tests isolate the creep rule)
 def _quantised_rest_noise(r, seed, quantum=1e-4):
     """qd of ``r`` with a quantised velocity's rest noise: +-1 quantum on ~10 % of the samples,
     one 2-quantum reading at 5 s (the largest), as the UR's qd at settled rest."""
@@ -283,7 +289,7 @@ def test_creep_velocity_fitted_from_the_settled_rest_velocity():
     from mbcd.detection.standstill import DEFAULT_CREEP_FACTOR, creep_velocity_from_noise
 
     runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(4))]
-    thr = _fit(runs)
+    thr = _fit(runs, settle_gate=0)
     # the settled arm's ceiling over the settled rest samples by construction (1 s after the
     # start until the command ramps at 7.98 s, 1 s after the motion ends at 10 s): the larger of
     # 5 x the RMS (~1.6e-4: 10 % of the samples read one quantum) and the largest reading (2e-4
@@ -295,7 +301,7 @@ def test_creep_velocity_fitted_from_the_settled_rest_velocity():
     assert ceiling[0] == 2e-4 and 1.4e-4 < ceiling[1] < 1.8e-4
     assert thr.uses_creep and thr.fit_info["creep_factor"] == DEFAULT_CREEP_FACTOR
     np.testing.assert_allclose(thr.creep_velocity, DEFAULT_CREEP_FACTOR * ceiling, rtol=0.02)
-    off = _fit(runs, creep_factor=None)
+    off = _fit(runs, creep_factor=None, settle_gate=0)
     assert off.creep_velocity is None and not off.uses_creep and off.fit_info["creep_factor"] is None
     # a joint that read exactly 0 at every settled sample takes the other joints' ceiling; the cap
     stats = {"rms": np.array([1e-5, 0.0]), "max": np.array([3e-4, 0.0]), "seconds": 10.0}
@@ -311,7 +317,7 @@ def test_creep_at_start_delays_the_baseline_and_removes_the_false_alarm():
     startup_time s after the start, mid-relaxation, and the relaxation crosses the rest band; with
     it the baseline waits until the creep stops and a later push is still found at its onset."""
     runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(4))]
-    with_creep, without = _fit(runs), _fit(runs, creep_factor=None)
+    with_creep, without = _fit(runs, settle_gate=0), _fit(runs, creep_factor=None, settle_gate=0)
     np.testing.assert_allclose(with_creep.rest_bound, without.rest_bound, rtol=0.05)  # no creep in the fit runs
     r, c = _creeping_start(30)
     early = without.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True)
@@ -336,7 +342,7 @@ def test_creep_velocity_json_round_trip_and_old_files_read_as_off(tmp_path):
     import json
 
     runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(3))]
-    thr = _fit(runs)
+    thr = _fit(runs, settle_gate=0)
     p = tmp_path / "thr.json"
     thr.to_json(p)
     back = load_thresholds(p)
@@ -369,7 +375,7 @@ def test_fused_detector_of_the_monitor_keeps_the_creep_rule():
     from mbcd import _core
 
     runs = [(_quantised_rest_noise(r, k), c) for k, (r, c) in enumerate(_run(k, name=f"r{k}") for k in range(4))]
-    thr, off = _fit(runs), _fit(runs, creep_factor=None)
+    thr, off = _fit(runs, settle_gate=0), _fit(runs, creep_factor=None, settle_gate=0)
     r, c = _creeping_start(50)
     for th in (thr, off):
         multi = _core.MultiDetector([th.channel()])
@@ -393,3 +399,82 @@ def test_fit_options_creep_factor_is_checked():
         FitOptions(scheme="standstill", creep_factor=-1.0).check()
     with pytest.raises(InputError, match="creep_factor tune the standstill scheme"):
         FitOptions(scheme="friction-aware", creep_factor=1.5).check()
+
+
+# -- the settle gate (issue 11: settled means the estimate has stopped changing) --------------
+def _ramping_start(seed, rate=20.0, ramp_end=0.6, push=None):
+    """A held-out run that starts while joint 1's estimate still moves with qd = 0 (the holding
+    current relaxing at a log start; the creep rule sees nothing): +``rate`` N*m/s from -5 N*m for
+    ``ramp_end`` s (to 7 N*m, within the friction-aware motion bounds), then it holds."""
+    r, c = _run(seed, hold=(-5.0, -1.0), push=push)
+    x = r.tau_d.copy()
+    x[:, 0] += rate * np.minimum(r.t, ramp_end) * (r.t < 8.0)
+    return Run(x, r.t, r.qd, r.qdd, source=r.source), c
+
+
+def test_settle_gate_at_start_delays_the_baseline_and_removes_the_false_alarm():
+    """Without the gate the baseline is captured startup_time s after the start, mid-ramp, and the
+    rest of the ramp crosses the band; with it the settle timer restarts while |tau_d - b| >
+    settle_gate * rest_bound, so the baseline is captured startup_time s after the ramp; a push
+    afterwards is found at its onset."""
+    runs = [_run(k, name=f"r{k}") for k in range(4)]
+    gated, off = _fit(runs, settle_gate=0.5), _fit(runs, settle_gate=0)
+    assert gated.uses_settle_gate and gated.settle_gate == 0.5 and not off.uses_settle_gate
+    # the fit runs start settled (noise only): the band hardly changes with the gate
+    np.testing.assert_allclose(gated.rest_bound, off.rest_bound, rtol=0.1)
+    assert gated.fit_info["rest_bound_passes"][0] == pytest.approx(off.rest_bound.tolist(), rel=1e-12)
+    assert len(gated.fit_info["rest_bound_passes"]) == 2 and off.fit_info["settle_gate"] is None
+    r, c = _ramping_start(60)
+    early = off.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True)
+    assert early.detected and early.first_time < 1.0
+    assert not gated.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).detected
+    # independent reference: the low-pass of the noise-free ramp lags it by 4 * 0.2 = 0.8 N*m after
+    # each update (a = dt / baseline_time = 0.2), more than the gate (~0.6 N*m), until ~0.62 s
+    g = 0.5 * gated.rest_bound[0]
+    tt = np.arange(0, 2.0, DT)
+    x = -5.0 + 20.0 * np.minimum(tt, 0.6)
+    b, last = x[0], 0.0
+    for k in range(1, tt.size):
+        b += 0.2 * (x[k] - b)
+        if abs(x[k] - b) > g:
+            last = tt[k]
+    assert 0.59 < last < 0.66
+    mode = gated.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
+    first_rest = r.t[np.flatnonzero(mode == 2)[0]]
+    assert first_rest == pytest.approx(last + gated.startup_time, abs=0.05)  # noise may trip it a sample later
+    # a stable start captures at startup_time, as without the gate
+    r0, c0 = runs[0]
+    m0 = gated.trace(r0.tau_d, r0.t, qd=r0.qd, qdd=r0.qdd, command=c0)[3]
+    m1 = off.trace(r0.tau_d, r0.t, qd=r0.qd, qdd=r0.qdd, command=c0)[3]
+    assert np.flatnonzero(m0 == 2)[0] == np.flatnonzero(m1 == 2)[0]
+    # a 3 N*m push at 15 s, after the ramping start: found at its onset
+    r, c = _ramping_start(61, push=(15.0, 0, 3.0, 0.3))
+    res = gated.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)
+    assert res.detected and 15.0 <= res.first_time <= 15.2
+
+
+def test_settle_gate_json_round_trip_and_old_files_read_as_off(tmp_path):
+    import json
+
+    thr = _fit([_run(k, name=f"r{k}") for k in range(3)], settle_gate=0.5)
+    p = tmp_path / "thr.json"
+    thr.to_json(p)
+    back = load_thresholds(p)
+    assert back.settle_gate == 0.5
+    r, c = _ramping_start(70)
+    ev = [e.time for e in thr.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events]
+    assert ev == [e.time for e in back.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events]
+    # a file written before the gate (no settle_gate key) loads with it off: the start-up alarm
+    d = json.loads(p.read_text())
+    del d["settle_gate"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(d))
+    o = load_thresholds(old)
+    assert o.settle_gate == 0.0 and not o.uses_settle_gate
+    ev_old = [e.time for e in o.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events]
+    assert ev_old and ev_old[0] < 1.0 and not ev
+    # off is not written (an ungated fit reads as before)
+    assert "settle_gate" not in _fit([_run(k) for k in range(3)], settle_gate=0).to_dict()
+    for bad in (-0.5, float("nan")):
+        with pytest.raises(InputError, match="settle_gate"):
+            StandstillThresholds(thr.motion, thr.rest_bound, settle_gate=bad)

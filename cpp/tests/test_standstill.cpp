@@ -3,8 +3,9 @@
 // every stop, a command change that ends the rest before tau_d moves, a slow drift tracked
 // while a slow push is not absorbed, the equivalence with the time-varying detector when it is
 // never at rest, the creep rule (a baseline is not captured while the arm still creeps; a
-// creep-free start and a config without creep velocities behave as before), and no heap
-// allocation in step().
+// creep-free start and a config without creep velocities behave as before), the settle gate
+// (a baseline is not captured while the estimate still moves with qd = 0; a stable start and a
+// config without the gate behave as before), and no heap allocation in step().
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -289,11 +290,117 @@ void test_creep_off_is_the_old_detector() {
   }
 }
 
+// The settle gate (settled = the estimate stopped changing). qd = 0 throughout (the creep rule
+// sees nothing); joint 1's estimate ramps 4 -> 10 N*m over the first 0.3 s (20 N*m/s, the
+// holding current still relaxing at a log start), then holds; a 1.5 N*m push at 1.5 s. The
+// baseline low-pass (0.05 s) lags a 0.2 N*m-per-sample ramp by 0.8 N*m after its update, more
+// than settle_gate * rest_bound = 0.5 N*m, and the lag decays by 0.8 per sample after the ramp.
+double gate_tau(double t) { return 4.0 + 20.0 * std::min(t, 0.3) + (t >= 1.5 ? 1.5 : 0.0); }
+
+void test_settle_gate_delays_capture() {
+  mbcd::StandstillConfig c = make_config();
+  c.settle_gate = 0.5;
+  CHECK(c.uses_settle_gate() && !make_config().uses_settle_gate());
+  mbcd::StandstillDetector with(c), without(make_config());
+  Eigen::Vector2d x, qd = Eigen::Vector2d::Zero(), qdd = Eigen::Vector2d::Zero();
+  int fired_with = -1, fired_without = -1;
+  // independent reference of the last gated sample: the low-pass recursion itself
+  double b = gate_tau(0.0);
+  int last_gated = 0;
+  for (int k = 1; k < 200; ++k) {
+    b += 0.2 * (gate_tau(k * kDt) - b);
+    if (std::abs(gate_tau(k * kDt) - b) > 0.5 && k * kDt < 1.0) last_gated = k;
+  }
+  CHECK(last_gated >= 32 && last_gated <= 34);  // 0.8^m * 0.8 > 0.5 for m <= 2 after k = 30
+  for (int k = 0; k < 200; ++k) {
+    const double t = k * kDt;
+    x << gate_tau(t), -3.0;
+    if (with.step(x, qd, qdd, t) == DetectionStatus::kDetected && fired_with < 0) fired_with = k;
+    if (without.step(x, qd, qdd, t) == DetectionStatus::kDetected && fired_without < 0) fired_without = k;
+    if (k < last_gated + 20) CHECK(with.mode() == StandstillMode::kSettling);
+    if (k >= last_gated + 21 && k < 150) CHECK(with.mode() == StandstillMode::kRest);
+    if (k == 21) CHECK(without.mode() == StandstillMode::kRest);  // captured at startup_time, mid-ramp
+    if (k == 100) {
+      CHECK_NEAR(with.settle_start(), last_gated * kDt, 1e-9);
+      CHECK_NEAR(with.baseline()[0], 10.0, 0.01);  // the settled value
+    }
+  }
+  // without the gate the baseline (~8 N*m at 0.2 s) is left behind by the ramp: a false alarm
+  // before the push; with it the push is the first event, at once
+  CHECK(fired_without >= 0 && fired_without < 150);
+  CHECK(fired_with == 150);
+}
+
+// A stable start (estimate noise 0.1 N*m, below the gate 0.5 N*m): capture at startup_time as
+// before, identical bounds and status; at rest the gate plays no part (the push at 1.0 s).
+void test_settle_gate_stable_start_unchanged() {
+  mbcd::StandstillConfig c = make_config();
+  c.settle_gate = 0.5;
+  mbcd::StandstillDetector with(c), without(make_config());
+  Eigen::Vector2d x, qd = Eigen::Vector2d::Zero(), qdd = Eigen::Vector2d::Zero();
+  bool same = true;
+  for (int k = 0; k < 200; ++k) {
+    const double t = k * kDt;
+    x << 7.0 + (k % 2 ? 0.1 : -0.1) + (t >= 1.0 ? 1.5 : 0.0), -3.0 + (k % 3 ? 0.05 : -0.05);
+    const DetectionStatus a = with.step(x, qd, qdd, t), b = without.step(x, qd, qdd, t);
+    same = same && a == b && with.mode() == without.mode() && with.upper() == without.upper() &&
+           with.lower() == without.lower();
+    if (k < 20) CHECK(with.mode() == StandstillMode::kSettling);
+    if (k >= 21) CHECK(with.mode() == StandstillMode::kRest);
+  }
+  CHECK(same);
+  CHECK(with.event().sample == 100);
+}
+
+// settle_gate 0 (the default, every file written before the gate) and +inf are the old
+// detector, whatever the estimate does; a joint without a rest band (rest_bound inf) is never
+// gated; validation.
+void test_settle_gate_off_is_the_old_detector() {
+  mbcd::StandstillConfig inf = make_config();
+  inf.settle_gate = std::numeric_limits<double>::infinity();
+  CHECK(!inf.uses_settle_gate());
+  mbcd::StandstillConfig nob = make_config();
+  nob.rest_bound = Eigen::Vector2d(std::numeric_limits<double>::infinity(), 0.5);
+  mbcd::StandstillConfig nob_gated = nob;
+  nob_gated.settle_gate = 0.5;
+  mbcd::StandstillDetector a(make_config()), b(inf), d(nob), e(nob_gated);
+  Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
+  bool same = true, same_nob = true;
+  for (int k = 0; k < 400; ++k) {
+    const double t = k * kDt;
+    const bool moving = (t >= 2.0 && t < 2.5);
+    x << gate_tau(t) + (moving ? 5.0 : 0.0) + 3.0 * std::sin(0.3 * k) * (t > 3.0), -3.0;
+    qd << (moving ? 0.5 : 0.0), 0.0;
+    const DetectionStatus sa = a.step(x, qd, qdd, t), sb = b.step(x, qd, qdd, t);
+    same = same && sa == sb && a.mode() == b.mode() && a.upper() == b.upper() && a.lower() == b.lower();
+    const DetectionStatus sd = d.step(x, qd, qdd, t), se = e.step(x, qd, qdd, t);
+    same_nob = same_nob && sd == se && d.mode() == e.mode() && d.upper() == e.upper();
+    if (k % 120 == 119) {
+      a.reset();
+      b.reset();
+    }
+  }
+  CHECK(same);
+  CHECK(same_nob);  // joint 1 (no rest band) moves, joint 2 is still: the gate never fires
+  for (double bad : {-0.1, std::numeric_limits<double>::quiet_NaN()}) {
+    mbcd::StandstillConfig c = make_config();
+    c.settle_gate = bad;
+    bool threw = false;
+    try {
+      mbcd::StandstillDetector det(c);
+    } catch (const std::invalid_argument&) {
+      threw = true;
+    }
+    CHECK(threw);
+  }
+}
+
 void test_no_allocation() {
   mbcd::StandstillConfig c = make_config();
   c.command_tolerance = Eigen::Vector2d(0.1, 0.1);
   c.drift_time = 3.0;
   c.creep_velocity = Eigen::Vector2d(3e-4, 3e-4);
+  c.settle_gate = 0.5;
   mbcd::StandstillDetector det(c);
   Eigen::Vector2d x, qd, qdd(0.0, 0.0), cmd;
   const long long before = mbcd_test::allocations();
@@ -319,6 +426,9 @@ int main() {
   test_startup_creep_delays_capture();
   test_creep_free_start_and_rest_unchanged();
   test_creep_off_is_the_old_detector();
+  test_settle_gate_delays_capture();
+  test_settle_gate_stable_start_unchanged();
+  test_settle_gate_off_is_the_old_detector();
   test_no_allocation();
   return mbcd_test::finish("test_standstill");
 }

@@ -180,6 +180,8 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     if (f.count("command_tolerance")) c.command_tolerance = to_vector(one(f, "command_tolerance", path, N));
     // absent (a file written before the creep rule): off, the detector behaves as before
     if (f.count("creep_velocity")) c.creep_velocity = to_vector(one(f, "creep_velocity", path, N));
+    // absent (a file written before the settle gate): 0, off
+    if (f.count("settle_gate")) c.settle_gate = scalar(f, "settle_gate", path);
   }
   try {
     c.validate();

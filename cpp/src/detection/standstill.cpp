@@ -61,6 +61,7 @@ void StandstillConfig::validate() const {
   require(std::isfinite(baseline_time) && baseline_time > 0, "baseline_time must be a finite number > 0 s");
   require(drift_time > 0 && !std::isnan(drift_time), "drift_time must be > 0 s (+inf: no drift tracking)");
   require(drift_gate >= 0 && drift_gate <= 1, "drift_gate must be within [0, 1]");
+  require(settle_gate >= 0 && !std::isnan(settle_gate), "settle_gate must be >= 0 (0 or +inf: off)");
   require(min_duration >= 1, "min_duration must be >= 1 sample");
 }
 
@@ -69,6 +70,8 @@ bool StandstillConfig::uses_creep() const noexcept {
     if (creep_velocity[i] > 0 && std::isfinite(creep_velocity[i])) return true;
   return false;
 }
+
+bool StandstillConfig::uses_settle_gate() const noexcept { return settle_gate > 0 && std::isfinite(settle_gate); }
 
 StandstillDetector::StandstillDetector(StandstillConfig config)
     : config_((config.validate(), std::move(config))),
@@ -149,6 +152,17 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
       if (vc > 0 && std::isfinite(vc) && std::abs(qd[i]) > vc) {
         rest_start_ = t;
         break;
+      }
+    }
+    // the estimate still moves away from its low-passed baseline (e.g. the holding current
+    // relaxing with qd = 0): not settled yet either
+    if (config_.uses_settle_gate()) {
+      for (int i = 0; i < n; ++i) {
+        const double gate = config_.settle_gate * config_.rest_bound[i];  // inf for rest_bound inf: off
+        if (std::abs(tau_d[i] - baseline_[i]) > gate) {
+          rest_start_ = t;
+          break;
+        }
       }
     }
     if (t - rest_start_ >= settle_) mode_ = StandstillMode::kRest;

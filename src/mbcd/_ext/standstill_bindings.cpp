@@ -60,12 +60,13 @@ void bind_standstill(nb::module_& m) {
       "or settles, and at rest the band baseline +- rest_bound (N*m) around the estimate captured after "
       "settle_time s at rest (a push changes tau_d from its held value). Rest: every |qd| <= rest_velocity "
       "rad/s and the command within command_tolerance of its value at rest entry. While settling, any "
-      "|qd_i| > creep_velocity_i (rad/s; None, 0 or inf: off) restarts the settle timer.")
+      "|qd_i| > creep_velocity_i (rad/s; None, 0 or inf: off) restarts the settle timer, and so does any "
+      "|tau_d_i - baseline_i| > settle_gate * rest_bound_i (0 or inf: off).")
       .def("__init__",
            [](mbcd::StandstillDetector* self, const mbcd::TimeVaryingThresholdDetector& motion,
               const Eigen::VectorXd& rest_bound, double rest_velocity, const OptVec& command_tolerance,
               double settle_time, double startup_time, double baseline_time, double drift_time, double drift_gate, int min_duration,
-              const OptVec& creep_velocity) {
+              const OptVec& creep_velocity, double settle_gate) {
              mbcd::StandstillConfig c;
              c.motion = motion.config();
              c.rest_bound = rest_bound;
@@ -78,11 +79,13 @@ void bind_standstill(nb::module_& m) {
              c.drift_gate = drift_gate;
              c.min_duration = min_duration;
              if (creep_velocity) c.creep_velocity = *creep_velocity;
+             c.settle_gate = settle_gate;
              new (self) mbcd::StandstillDetector(std::move(c));
            },
            "motion"_a, "rest_bound"_a, "rest_velocity"_a = 0.01, "command_tolerance"_a = nb::none(),
            "settle_time"_a = 1.0, "startup_time"_a = -1.0, "baseline_time"_a = 0.05, "drift_time"_a = 1.0, "drift_gate"_a = 0.8,
-           "min_duration"_a = 1, "creep_velocity"_a = nb::none())
+           "min_duration"_a = 1, "creep_velocity"_a = nb::none(),
+           "settle_gate"_a = 0.0)
       .def("step",
            [](mbcd::StandstillDetector& d, const CVec& tau_d, const CVec& qd, const CVec& qdd, double t,
               const OptVec& command) {
@@ -109,6 +112,8 @@ void bind_standstill(nb::module_& m) {
       .def_prop_ro("settle_start", &mbcd::StandstillDetector::settle_start,
                    "s, when the current settle period (re)started (rest entry or last creeping sample)")
       .def_prop_ro("uses_creep", [](const mbcd::StandstillDetector& d) { return d.config().uses_creep(); })
+      .def_prop_ro("uses_settle_gate",
+                   [](const mbcd::StandstillDetector& d) { return d.config().uses_settle_gate(); })
       .def_prop_ro("uses_command", [](const mbcd::StandstillDetector& d) { return d.config().uses_command(); })
       .def("run",
            [](mbcd::StandstillDetector& d, const RowsIn& tau_d, const RowsIn& qd, const RowsIn& qdd,

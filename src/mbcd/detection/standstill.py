@@ -24,6 +24,15 @@ RMS and the largest |qd_i| at settled rest). Once at rest the creep velocity pla
 while settling the motion bounds apply, so an arm that never stops creeping is watched as by
 the friction-aware scheme.
 
+*Settled also means the estimate has stopped changing* (the settle gate, ``settle_gate``; 0: off,
+the default of files written before it): while settling, any |tau_d_i - b_i| above
+``settle_gate * rest_bound_i`` restarts the settle timer too. The baseline follows tau_d through
+the ``baseline_time`` low-pass while settling, so this fires while the estimate moves faster than
+about ``settle_gate * rest_bound_i / baseline_time`` (N*m/s), e.g. a holding current that still
+relaxes at a log start with qd = 0, which the creep rule cannot see. Since the rest band depends
+on which samples are settled and the gate on the rest band, the fit runs twice: once without the
+gate, then with the gate scaled by the first pass's band.
+
 The arm is at rest while every |qd_i| <= ``rest_velocity`` (rad/s) *and* the command is within
 ``command_tolerance`` of its value when the rest began. Whole-arm rest, not per joint: a
 joint at rest while others move sees their coupling and model error (measured on the real
@@ -89,6 +98,18 @@ DEFAULT_DRIFT_GATE = 0.8
 #: exceed the fit runs' largest sample; a quantised velocity reads one quantum more), far
 #: below a creep of ~1e-3 rad/s. None or 0: off (the settle timer runs from the rest entry)
 DEFAULT_CREEP_FACTOR = 1.5
+#: settle gate in units of the rest band (0: off): while settling, |tau_d - b| beyond this
+#: fraction of the band restarts the settle timer. Half the band (the drift gate's "half-way to
+#: the bound" argument): a baseline captured while the estimate still moves away from its
+#: low-pass by more than half the band has spent half the band before the rest begins. Measured
+#: on the real UR10e (benchmarks/detection_real.py --settle-gate, momentum L=40 and 80): it
+#: removes push_pose_2's early event at both gains (L=40: push delays 84 10 20 44 20 34 ->
+#: 74 10 20 44 20 22 ms) without a leave-one-run-out false alarm; 0.25-0.75 do the same at
+#: L=40, 1.0 keeps the early event
+DEFAULT_SETTLE_GATE = 0.5
+#: fit passes with the settle gate on: the first without it (the band is not known yet), then
+#: with the gate scaled by the previous pass's band
+SETTLE_GATE_PASSES = 2
 #: s of settled rest the fit runs must hold, at least, for a rest band
 MIN_REST_SECONDS = 3.0
 #: N*m: the command tolerance of the first pass of the fit (a hold's target current varies by
@@ -264,7 +285,8 @@ class StandstillThresholds(_Base):
     (n,) N*m; ``rest_velocity`` rad/s; ``command_tolerance`` (n,) N*m or None (no command);
     ``settle_time``, ``baseline_time``, ``drift_time`` s; ``drift_gate`` (0..1);
     ``creep_velocity`` (n,) rad/s or None (off; 0 or inf: off for that joint): while settling,
-    any |qd_i| above it restarts the settle timer."""
+    any |qd_i| above it restarts the settle timer; ``settle_gate`` (>= 0; 0 or inf: off): while
+    settling, any |tau_d_i - b_i| > settle_gate * rest_bound_i restarts it too."""
 
     motion: TimeVaryingThresholds
     rest_bound: np.ndarray
@@ -276,6 +298,7 @@ class StandstillThresholds(_Base):
     drift_time: float = DEFAULT_DRIFT_TIME
     drift_gate: float = DEFAULT_DRIFT_GATE
     creep_velocity: np.ndarray | None = None
+    settle_gate: float = 0.0
     margin: float = field(default=STANDSTILL_MARGIN, kw_only=True)
     type: ClassVar[str] = "standstill"
 
@@ -308,6 +331,10 @@ class StandstillThresholds(_Base):
         c = self.creep_velocity
         return c is not None and bool(np.any((c > 0) & np.isfinite(c)))
 
+    @property
+    def uses_settle_gate(self) -> bool:
+        return bool(self.settle_gate > 0 and math.isfinite(self.settle_gate))
+
     @classmethod
     def fit(cls, runs, coulomb, *, commands=None, margin: float = STANDSTILL_MARGIN,
             settling_time: float | None = None, rest_velocity: float = DEFAULT_REST_VELOCITY,
@@ -315,7 +342,8 @@ class StandstillThresholds(_Base):
             drift_time: float = DEFAULT_DRIFT_TIME, drift_gate: float = DEFAULT_DRIFT_GATE,
             reversal_velocity: float = DEFAULT_REVERSAL_VELOCITY, min_duration: int = 1,
             false_alarm_rate: float | None = None, rest_margin: float | None = None,
-            creep_factor: float | None = DEFAULT_CREEP_FACTOR, model: dict | None = None,
+            creep_factor: float | None = DEFAULT_CREEP_FACTOR, settle_gate: float | None = DEFAULT_SETTLE_GATE,
+            settle_gate_passes: int = SETTLE_GATE_PASSES, model: dict | None = None,
             observer: dict | None = None, filter: dict | None = None) -> "StandstillThresholds":
         """Fit on collision-free runs (:class:`~mbcd.detection.thresholds.Run` with tau_d, t,
         qd, qdd), some of which hold still (holds, the pauses of a program).
@@ -329,7 +357,8 @@ class StandstillThresholds(_Base):
         fit data instead of the margin rule. ``rest_margin``: the margin of the rest band
         (default ``margin``). ``creep_factor``: the creep velocity in units of the settled
         arm's velocity-noise ceiling of the fit runs (:func:`creep_velocity_from_noise`; None
-        or 0: no creep rule). Raises FitError when the runs hold still for
+        or 0: no creep rule). ``settle_gate``: in units of the rest band (None or 0: off); fitted
+        in ``settle_gate_passes`` passes (module docstring). Raises FitError when the runs hold still for
         less than 3 s in all (no rest band can be fitted)."""
         from .. import _core
 
@@ -350,24 +379,35 @@ class StandstillThresholds(_Base):
         # the rest band and the command tolerance depend on each other (a command change ends
         # the rest; the tolerance is a fraction of the band): a fixed point from a tight start
         has_cmd = cmds[0] is not None
+        gate = float(settle_gate or 0.0)
+        if not (gate >= 0):
+            raise InputError(f"settle_gate {settle_gate!r}; expected a number >= 0 (0: off)")
+        gated = gate > 0 and math.isfinite(gate)
+        passes = []  # rest_bound (n,) N*m after each gate pass
+        gate_band = None  # the band the gate scales: none in the first pass
         tol = np.full(n, COMMAND_START_TOLERANCE) if has_cmd else None
-        for _ in range(COMMAND_ITERATIONS if has_cmd else 1):
-            devs, cmd_dev, rest_s, used, dt = _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time,
-                                                               startup_time, baseline_time, drift_time, drift_gate,
-                                                               min_duration, creep)
-            if rest_s < MIN_REST_SECONDS:
-                raise NoRestError(f"the fit runs hold still for {rest_s:.2f} s after settling ({settle_time:.3g} s at "
-                               f"rest, |qd| <= {rest_velocity:g} rad/s, command unchanged); expected at least "
-                               f"{MIN_REST_SECONDS:g} s to set the rest band: add collision-free holds (the robot "
-                               "standing still) to the fit runs")
-            D = np.vstack(devs)
-            if false_alarm_rate is None:
-                rest_bound = (1.0 + (margin if rest_margin is None else rest_margin)) * np.abs(D).max(axis=0)
-            else:
-                rest_bound, tail_info = _rest_bound_for_rate(devs, dt, 0.5 * false_alarm_rate, settling_time)
-            rest_bound = np.maximum(rest_bound, 1e-9)
-            if has_cmd:
-                tol = np.maximum(COMMAND_FRACTION * rest_bound, COMMAND_START_TOLERANCE)
+        for p in range(max(2, int(settle_gate_passes)) if gated else 1):
+            if p > 0:
+                gate_band = rest_bound.copy()
+            for _ in range(COMMAND_ITERATIONS if has_cmd else 1):
+                devs, cmd_dev, rest_s, used, dt = _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time,
+                                                                   startup_time, baseline_time, drift_time, drift_gate,
+                                                                   min_duration, creep, gate if p > 0 else 0.0,
+                                                                   gate_band)
+                if rest_s < MIN_REST_SECONDS:
+                    raise NoRestError(f"the fit runs hold still for {rest_s:.2f} s after settling ({settle_time:.3g} s at "
+                                   f"rest, |qd| <= {rest_velocity:g} rad/s, command unchanged); expected at least "
+                                   f"{MIN_REST_SECONDS:g} s to set the rest band: add collision-free holds (the robot "
+                                   "standing still) to the fit runs")
+                D = np.vstack(devs)
+                if false_alarm_rate is None:
+                    rest_bound = (1.0 + (margin if rest_margin is None else rest_margin)) * np.abs(D).max(axis=0)
+                else:
+                    rest_bound, tail_info = _rest_bound_for_rate(devs, dt, 0.5 * false_alarm_rate, settling_time)
+                rest_bound = np.maximum(rest_bound, 1e-9)
+                if has_cmd:
+                    tol = np.maximum(COMMAND_FRACTION * rest_bound, COMMAND_START_TOLERANCE)
+            passes.append(rest_bound.tolist())
         info = {"scheme": "standstill", "rest_seconds": rest_s,
                 "rest_runs": used,
                 "rest_max_deviation": np.abs(D).max(axis=0).tolist(), "rest_std": D.std(axis=0).tolist(),
@@ -382,9 +422,13 @@ class StandstillThresholds(_Base):
         info["rest_velocity_noise"] = {"rms": noise["rms"].tolist(), "max": noise["max"].tolist(),
                                        "seconds": noise["seconds"]}
         info["creep_factor"] = None if creep is None else float(creep_factor)
+        info["settle_gate"] = gate if gated else None
+        if gated:
+            info["settle_gate_band"] = gate_band.tolist()
+            info["rest_bound_passes"] = passes
         return cls(motion, rest_bound, rest_velocity=float(rest_velocity), command_tolerance=tol, creep_velocity=creep,
                    settle_time=float(settle_time), startup_time=float(startup_time), baseline_time=float(baseline_time), drift_time=float(drift_time),
-                   drift_gate=float(drift_gate), margin=float(margin), min_duration=int(min_duration), model=model,
+                   drift_gate=float(drift_gate), settle_gate=gate if gated else 0.0, margin=float(margin), min_duration=int(min_duration), model=model,
                    observer=observer, filter=filter, fit_info=info)
 
     # -- the C++ detector --------------------------------------------------------------
@@ -396,7 +440,7 @@ class StandstillThresholds(_Base):
             self.motion.detector(), self.rest_bound, rest_velocity=self.rest_velocity,
             command_tolerance=self.command_tolerance, settle_time=self.settle_time, startup_time=self.startup_time,
             baseline_time=self.baseline_time, drift_time=self.drift_time, drift_gate=self.drift_gate,
-            min_duration=self.min_duration, creep_velocity=self.creep_velocity)
+            min_duration=self.min_duration, creep_velocity=self.creep_velocity, settle_gate=self.settle_gate)
 
     def _inputs(self, tau_d, t, qd, qdd, command, source):
         from .detector import _prepare
@@ -449,6 +493,8 @@ class StandstillThresholds(_Base):
                  drift_time=None if math.isinf(self.drift_time) else self.drift_time, drift_gate=self.drift_gate)
         if self.creep_velocity is not None:  # absent: off (files written before the creep rule)
             d["creep_velocity"] = [None if math.isinf(v) else float(v) for v in self.creep_velocity]
+        if self.uses_settle_gate:  # absent: off (files written before the settle gate)
+            d["settle_gate"] = float(self.settle_gate)
         return d
 
     @classmethod
@@ -470,22 +516,30 @@ class StandstillThresholds(_Base):
                    startup_time=d.get("startup_time", -1.0),
                    baseline_time=d.get("baseline_time", DEFAULT_BASELINE_TIME),
                    drift_time=math.inf if drift is None else drift, drift_gate=d.get("drift_gate", DEFAULT_DRIFT_GATE),
-                   creep_velocity=creep, **common)
+                   creep_velocity=creep, settle_gate=d.get("settle_gate") or 0.0, **common)
 
 
 def _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time, startup_time, baseline_time, drift_time, drift_gate,
-                     min_duration, creep=None):
-    """Trace every fit run with an unbounded rest band: the deviations tau_d - baseline of the
+                     min_duration, creep=None, settle_gate=0.0, gate_band=None):
+    """Trace every fit run with an unbounded rest band (but with ``settle_gate`` > 0, the gate
+    scaled by ``gate_band`` (n,) N*m, the band of the previous pass): the deviations tau_d - baseline of the
     settled rest samples of each run (list of (M_k, n), N*m), the largest command change seen
     at rest (n,), the rest time (s), the runs that hold still and their median sample period (s)."""
     from .. import _core
 
     n = motion.n_joints
-    probe = _core.StandstillDetector(motion.detector(), np.full(n, np.inf), rest_velocity=rest_velocity,
+    band = np.full(n, np.inf)
+    if settle_gate > 0 and gate_band is not None:
+        # the gate scales the rest band; the drift gate then scales it too, as in the fitted
+        # detector (the deviations stay within 1 / (1 + margin) of it, so it hardly closes)
+        band = np.asarray(gate_band, float)
+    else:
+        settle_gate = 0.0
+    probe = _core.StandstillDetector(motion.detector(), band, rest_velocity=rest_velocity,
                                      command_tolerance=tol, settle_time=settle_time, startup_time=startup_time,
                                      baseline_time=baseline_time,
                                      drift_time=drift_time, drift_gate=drift_gate, min_duration=min_duration,
-                                     creep_velocity=creep)
+                                     creep_velocity=creep, settle_gate=settle_gate)
     devs, cmd_devs, rest_s, used, dts = [np.zeros((0, n))], [np.zeros((0, n))], 0.0, [], []
     for r, c in zip(rs, cmds):
         _, _, b, mode = probe.trace(np.ascontiguousarray(r.tau_d), r.qd, r.qdd, r.t, c)

@@ -52,6 +52,9 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
     creep_velocity n         rad/s (>= 0; 0 or inf: off for that joint); while settling, any
                              |qd_i| above it restarts the settle timer (settled = stopped
                              creeping); absent: off (files written before it read as before)
+    settle_gate G            (>= 0; 0 or inf: off) while settling, any |tau_d_i - b_i| above
+                             G * rest_bound_i restarts the settle timer (settled = the estimate
+                             stopped changing); absent: off (files written before it read as before)
     command_drive_gains n    N*m/A; present with command_tolerance: the command is
                              command_i = command_drive_gains_i * i_target_i (the log's target
                              motor current, A), N*m
@@ -265,10 +268,12 @@ def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, rev
 
 def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
                     rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
-                    drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None) -> list:
+                    drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None,
+                    settle_gate: float = 0.0) -> list:
     """The checked rows of a ``standstill`` config (module docstring): the motion config as
     :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
-    N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row)."""
+    N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row);
+    ``settle_gate`` (0 or inf: off, no row)."""
     rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
@@ -282,6 +287,9 @@ def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_ve
         rows.append(("command_tolerance", _vec("command_tolerance", command_tolerance, n, path, positive=True)))
     if creep_velocity is not None:
         rows.append(("creep_velocity", _vec("creep_velocity", creep_velocity, n, path, allow_inf=True, nonneg=True)))
+    g = _scalar("settle_gate", settle_gate, path, lo=0.0, allow_inf=True)
+    if 0.0 < g < math.inf:
+        rows.append(("settle_gate", g))
     return rows
 
 
@@ -290,15 +298,15 @@ def write_standstill_file(path, lower0, upper0, upper_coef, lower_coef, *, rever
                           baseline_time: float, drift_time: float, drift_gate: float,
                           command_tolerance=None, command_drive_gains=None, min_duration: int = 1,
                           gain: Optional[float] = None, comments: Sequence[str] = (), overwrite: bool = False,
-                          creep_velocity=None):
+                          creep_velocity=None, settle_gate: float = 0.0):
     """Write a ``standstill`` config (:func:`standstill_rows`). ``command_tolerance`` (n,) N*m
     with ``command_drive_gains`` (n,) N*m/A, or both None (no command); ``creep_velocity`` (n,)
-    rad/s or None (no creep rule)."""
+    rad/s or None (no creep rule); ``settle_gate`` (0: off)."""
     rows = standstill_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity=reversal_velocity,
                            rest_bound=rest_bound, rest_velocity=rest_velocity, settle_time=settle_time,
                            startup_time=startup_time, baseline_time=baseline_time, drift_time=drift_time,
                            drift_gate=drift_gate, command_tolerance=command_tolerance,
-                           creep_velocity=creep_velocity)
+                           creep_velocity=creep_velocity, settle_gate=settle_gate)
     return write_channel_file(path, ChannelRows("standstill", rows, min_duration, gain),
                               command_drive_gains=command_drive_gains, comments=comments, overwrite=overwrite)
 

@@ -156,7 +156,8 @@ def _channel_rows(thr, gain: float, name: str, path):
                                    rest_velocity=thr.rest_velocity, settle_time=thr.settle_time,
                                    startup_time=thr.startup_time, baseline_time=thr.baseline_time,
                                    drift_time=thr.drift_time, drift_gate=thr.drift_gate,
-                                   command_tolerance=thr.command_tolerance, creep_velocity=thr.creep_velocity)
+                                   command_tolerance=thr.command_tolerance, creep_velocity=thr.creep_velocity,
+                                   settle_gate=thr.settle_gate)
     return ChannelRows(thr.type, rows, thr.min_duration, gain, name), kind
 
 

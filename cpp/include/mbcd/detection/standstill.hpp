@@ -20,6 +20,11 @@
 //    motion bounds apply, so an arm that creeps forever is watched exactly as by the
 //    time-varying (e.g. friction-aware) detector. Once at rest the creep velocity plays no
 //    part (a push deflects the arm slightly; only rest_velocity or the command end the rest).
+//    Settled also means the estimate has stopped changing (settle gate, off by default):
+//    while settling, any |tau_d_i - b_i| > settle_gate * rest_bound_i restarts the settle
+//    timer too (b follows tau_d with baseline_time, so this fires while tau_d moves faster
+//    than about settle_gate * rest_bound_i / baseline_time, e.g. the holding current still
+//    relaxing at a log start with qd = 0, which the creep rule cannot see). Only while settling.
 //  * at rest (settled): the band is the intersection of the motion bounds and
 //    [b_i - rest_bound_i, b_i + rest_bound_i]. The baseline tracks a slow drift
 //    (temperature, the holding controller) with time constant drift_time (s), but only
@@ -65,6 +70,8 @@ struct StandstillConfig {
   double baseline_time = 0.05;        ///< s, low-pass time constant of the baseline while settling (> 0)
   double drift_time = 1.0;            ///< s, baseline tracking at rest (+inf: no tracking; > 0)
   double drift_gate = 0.8;            ///< tracking only while |tau_d - b| < drift_gate * rest_bound (0..1)
+  double settle_gate = 0.0;           ///< while settling, |tau_d_i - b_i| > settle_gate * rest_bound_i restarts
+                                      ///< the settle timer (>= 0; 0 or +inf: off; joints with rest_bound inf: off)
   int min_duration = 1;               ///< consecutive samples beyond a bound before an event (>= 1)
 
   /// A standstill config that is never at rest: the time-varying detector itself.
@@ -74,6 +81,8 @@ struct StandstillConfig {
   bool uses_command() const noexcept { return command_tolerance.size() > 0; }
   /// True when some joint has a creep velocity (finite and > 0).
   bool uses_creep() const noexcept;
+  /// True when the settle gate is on (settle_gate finite and > 0).
+  bool uses_settle_gate() const noexcept;
 };
 
 class StandstillDetector {
