@@ -478,3 +478,15 @@ def test_settle_gate_json_round_trip_and_old_files_read_as_off(tmp_path):
     for bad in (-0.5, float("nan")):
         with pytest.raises(InputError, match="settle_gate"):
             StandstillThresholds(thr.motion, thr.rest_bound, settle_gate=bad)
+
+
+def test_fit_options_settle_gate_is_checked():
+    from mbcd.workflow.schemes import FitOptions
+
+    FitOptions(scheme="standstill", settle_gate=0.0).check()
+    FitOptions(scheme="auto", settle_gate=0.5).check()
+    for bad in (-0.5, float("inf"), float("nan")):
+        with pytest.raises(InputError, match="settle_gate"):
+            FitOptions(scheme="standstill", settle_gate=bad).check()
+    with pytest.raises(InputError, match="settle_gate tune the standstill scheme"):
+        FitOptions(scheme="friction-aware", settle_gate=0.5).check()

@@ -60,7 +60,10 @@ class FitOptions:
     thresholds' observer tuning, so detection applies the sign the bounds were fitted with.
     ``creep_factor`` (standstill): the creep velocity in units of the settled arm's velocity
     noise ceiling (None: :data:`mbcd.detection.standstill.DEFAULT_CREEP_FACTOR`; 0: no creep
-    rule, the baseline is captured settle_time s after the rest entry even while the arm creeps)."""
+    rule, the baseline is captured settle_time s after the rest entry even while the arm creeps).
+    ``settle_gate`` (standstill): while settling, |tau_d - baseline| beyond this fraction of the
+    rest band restarts the settle timer (None: :data:`mbcd.detection.standstill.DEFAULT_SETTLE_GATE`;
+    0: off)."""
 
     scheme: str = DEFAULT_SCHEME
     margin: Optional[float] = None
@@ -71,6 +74,7 @@ class FitOptions:
     friction_sign: Optional[str] = None
     friction_sign_velocity: Optional[float] = None
     creep_factor: Optional[float] = None
+    settle_gate: Optional[float] = None
 
     def check(self) -> None:
         from ..detection.standstill import DETECTION_FRICTION_SIGNS
@@ -84,6 +88,8 @@ class FitOptions:
             raise InputError("--margin and --false-alarm-rate both set the bound level; expected one of them")
         if self.creep_factor is not None and not (self.creep_factor >= 0 and np.isfinite(self.creep_factor)):
             raise InputError(f"creep_factor {self.creep_factor!r}; expected a finite number >= 0 (0: no creep rule)")
+        if self.settle_gate is not None and not (self.settle_gate >= 0 and np.isfinite(self.settle_gate)):
+            raise InputError(f"settle_gate {self.settle_gate!r}; expected a finite number >= 0 (0: off)")
         if self.false_alarm_rate is not None:
             if not (self.false_alarm_rate > 0 and np.isfinite(self.false_alarm_rate)):
                 raise InputError(f"--false-alarm-rate {self.false_alarm_rate!r}; expected a rate > 0 per hour")
@@ -92,7 +98,8 @@ class FitOptions:
                                  f"has no tail model); expected --scheme {', '.join(_RATE_SCHEMES)}, or --margin")
         if self.scheme not in ("standstill", "auto"):
             given = [o for o, v in (("--rest-velocity", self.rest_velocity), ("--settle-time", self.settle_time),
-                                    ("creep_factor", self.creep_factor)) if v is not None]
+                                    ("creep_factor", self.creep_factor), ("settle_gate", self.settle_gate))
+                     if v is not None]
             if given:
                 raise InputError(f"{' and '.join(given)} tune the standstill scheme; expected --scheme standstill")
 
@@ -193,7 +200,8 @@ def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id
         kw["commands"] = commands
         kw.update({k: v for k, v in (("rest_velocity", options.rest_velocity),
                                       ("settle_time", options.settle_time),
-                                      ("creep_factor", options.creep_factor)) if v is not None})
+                                      ("creep_factor", options.creep_factor),
+                                      ("settle_gate", options.settle_gate)) if v is not None})
     if options.false_alarm_rate is not None:
         if not _accepts(fit, "false_alarm_rate"):
             raise InputError(f"--false-alarm-rate: this version of the {s} fit ({fit.__qualname__}) takes no "
