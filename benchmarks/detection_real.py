@@ -94,6 +94,16 @@ rest bands 4.06 2.00 0.62 -> 3.74 2.00 0.57 N*m (the unload run's baseline waits
 rest time of the fit 78.6 -> 76.5 s; smallest pulses unchanged. 0.25: push 2 334 ms (the narrower
 joint-2 band 1.76 ... found late); 0.75 as 0.5; 1.0 keeps the early event. L = 80: the early event
 goes too (push 2 366 -> 10 ms), but push 1 74 -> 84 and push 4 32 -> 44 ms, joint 1 4.20 -> 4.32 N*m.
+detection_real_creep.json and detection_real_friction.json are rerun with the gate (the numbers in
+the two paragraphs above are from before it): with the gate the creep rule no longer matters on
+these runs (creep off: 0 false alarms instead of 1, push 1 84 ms, bands 4.02 1.93 0.67 N*m; factors
+1-5 all as 1.5), and every wider friction sign finds push 1 at 84 instead of 96 ms and push 6 at 22
+instead of 34; the exact sign gets 2 false alarms instead of 1. detection_real.json (the standstill
+part) rerun with the gate: L = 20: push_pose_2 96/290/20/54/30/34 -> 74/10/20/54/30/34 ms, the early
+event gone, LORO still 1 false alarm (06-20sec_10harm at 20.36 s, in motion), joint-1 band 3.66 ->
+3.25 N*m, smallest 0.05 s-rise pulse on joint 1 at rest 10 -> 5 N*m. The tail-fitted variant
+(standstill R=1/h, not the default) loses at L = 40: push 1 84 -> 106 ms, push 3 found only before
+its onset (1 early event; LORO 9 -> 8).
 """
 from __future__ import annotations
 
