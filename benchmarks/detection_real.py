@@ -87,19 +87,20 @@ benchmarks/results/detection_real_gate.json, L = 80 /s in detection_real_gate_L8
 means the estimate has stopped changing" (while settling, any |tau_d_i - b_i| above settle_gate x
 rest_bound_i restarts the settle timer; b follows tau_d through the 0.05 s low-pass). The fit runs
 twice (without the gate, then with the gate scaled by the first band; a third pass changes nothing
-at L = 40, at L = 80 it widens joint 1 4.32 -> 4.53). Default 0.5 (half the band, as the drift
-gate's argument). L = 40: LORO false alarms 0 -> 0; push_pose_2 84/10/20/44/20/34 -> 74/10/20/44/20/22
+at L = 40, at L = 80 it widens joint 1 4.32 -> 4.53). 0.5 (half the band, as the drift
+gate's argument) is the value measured here; the library default is off (0): on the virtual
+robots it costs a held-out false alarm (UR10e) and gentle-push delay (Panda), see
+mbcd.detection.standstill.DEFAULT_SETTLE_GATE. L = 40: LORO false alarms 0 -> 0; push_pose_2 84/10/20/44/20/34 -> 74/10/20/44/20/22
 ms, events before the onset 0/1/0/0/0/0 -> none (push 2's restart during joint 3's relaxation);
 rest bands 4.06 2.00 0.62 -> 3.74 2.00 0.57 N*m (the unload run's baseline waits 0.23 -> 0.38 s);
 rest time of the fit 78.6 -> 76.5 s; smallest pulses unchanged. 0.25: push 2 334 ms (the narrower
 joint-2 band 1.76 ... found late); 0.75 as 0.5; 1.0 keeps the early event. L = 80: the early event
 goes too (push 2 366 -> 10 ms), but push 1 74 -> 84 and push 4 32 -> 44 ms, joint 1 4.20 -> 4.32 N*m.
-detection_real_creep.json and detection_real_friction.json are rerun with the gate (the numbers in
-the two paragraphs above are from before it): with the gate the creep rule no longer matters on
+With the gate on (measured while it was the default; detection_real_creep.json,
+detection_real_friction.json and detection_real.json are now again without it, the default): the creep rule no longer matters on
 these runs (creep off: 0 false alarms instead of 1, push 1 84 ms, bands 4.02 1.93 0.67 N*m; factors
 1-5 all as 1.5), and every wider friction sign finds push 1 at 84 instead of 96 ms and push 6 at 22
-instead of 34; the exact sign gets 2 false alarms instead of 1. detection_real.json (the standstill
-part) rerun with the gate: L = 20: push_pose_2 96/290/20/54/30/34 -> 74/10/20/54/30/34 ms, the early
+instead of 34; the exact sign gets 2 false alarms instead of 1. L = 20 with the gate: push_pose_2 96/290/20/54/30/34 -> 74/10/20/54/30/34 ms, the early
 event gone, LORO still 1 false alarm (06-20sec_10harm at 20.36 s, in motion), joint-1 band 3.66 ->
 3.25 N*m, smallest 0.05 s-rise pulse on joint 1 at rest 10 -> 5 N*m. The tail-fitted variant
 (standstill R=1/h, not the default) loses at L = 40: push 1 84 -> 106 ms, push 3 found only before

@@ -259,7 +259,8 @@ def test_standstill_settle_gate_removes_push_2s_early_event(bench, ur10e_data):
     restarts 1 s before push 2 while joint 3 still relaxes from push 1 (qd 2-3e-4 rad/s, within
     its creep velocity; the estimate still moves), so without the gate (settle_gate 0) the
     baseline is captured mid-relaxation and an event comes before push 2's onset. With the
-    default gate (half the rest band; fit on all 27 shared free runs, momentum L = 40 /s) every
+    gate at half the rest band (an option, off by default: on the virtual robots it costs a false
+    alarm and gentle-push delay; fit on all 27 shared free runs, momentum L = 40 /s) every
     push is found within 80 ms of its onset and nothing comes before; the left-out unload run
     (its joint-1 current still moves at the log start with qd = 0) captures its baseline later
     (benchmarks/detection_real.py --settle-gate: 0.23 -> 0.38 s)."""
@@ -276,23 +277,23 @@ def test_standstill_settle_gate_removes_push_2s_early_event(bench, ur10e_data):
     eq38 = StaticThresholds.fit([rs.run_of(None, log, k1, bench.K, n)[0] for n, (log, k1) in logs.items()],
                                 margin=0.1)
     thr = {g: rs.fit("standstill", [r for r, _ in allr], [c for _, c in allr], fc, settle, None, g)
-           for g in (0, None)}
-    p = rs.pushes(ur10e_data, bench.K, obs, {"off": thr[0], "gate": thr[None]}, eq38)["schemes"]
-    assert not thr[0].uses_settle_gate and thr[None].settle_gate == 0.5
+           for g in (0, 0.5)}
+    p = rs.pushes(ur10e_data, bench.K, obs, {"off": thr[0], "gate": thr[0.5]}, eq38)["schemes"]
+    assert not thr[0].uses_settle_gate and thr[0.5].settle_gate == 0.5
     assert p["off"]["events_before_onset"][1] >= 1, p["off"]
     assert p["gate"]["events_before_onset"] == [0] * 6, p["gate"]
     assert all(d is not None and 0 <= d <= 80 for d in p["gate"]["delay_ms"]), p["gate"]
     # the fit's two passes: the first is the ungated fit; the gate narrows joint 1's band
-    passes = thr[None].fit_info["rest_bound_passes"]
+    passes = thr[0.5].fit_info["rest_bound_passes"]
     np.testing.assert_allclose(passes[0], thr[0].rest_bound, rtol=1e-12)
-    assert thr[None].rest_bound[0] < thr[0].rest_bound[0]
+    assert thr[0.5].rest_bound[0] < thr[0].rest_bound[0]
     name = next(n for n in runs if "unload" in n)
     others = [runs[m] for m in runs if m != name]
     r, c = runs[name]
     first = {}
-    for g in (0, None):
+    for g in (0, 0.5):
         th = rs.fit("standstill", [x for x, _ in others], [y for _, y in others], fc, settle, None, g)
         mode = th.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
         first[g] = r.t[np.flatnonzero(mode == 2)[0]] - r.t[0]
         assert rs.detect(th, r, c).events == []
-    assert first[0] == pytest.approx(th.startup_time, abs=0.011) and first[None] > first[0] + 0.1, first
+    assert first[0] == pytest.approx(th.startup_time, abs=0.011) and first[0.5] > first[0] + 0.1, first

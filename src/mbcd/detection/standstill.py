@@ -105,8 +105,12 @@ DEFAULT_CREEP_FACTOR = 1.5
 #: on the real UR10e (benchmarks/detection_real.py --settle-gate, momentum L=40 and 80): it
 #: removes push_pose_2's early event at both gains (L=40: push delays 84 10 20 44 20 34 ->
 #: 74 10 20 44 20 22 ms) without a leave-one-run-out false alarm; 0.25-0.75 do the same at
-#: L=40, 1.0 keeps the early event
-DEFAULT_SETTLE_GATE = 0.5
+#: L=40, 1.0 keeps the early event. Off by default all the same: on the virtual robots, whose
+#: rest bands are set by white sensor noise, half the band is ~3 sigma, so noise restarts the
+#: settle timer, and it costs a held-out false alarm on the UR10e (30 min, seed 1023 at 11.4 s;
+#: 0 without it) and raises the Panda's gentle still-arm median from 113 to 142 ms
+#: (benchmarks/detection.py); it is kept as an option (FitOptions.settle_gate)
+DEFAULT_SETTLE_GATE = 0.0
 #: fit passes with the settle gate on: the first without it (the band is not known yet), then
 #: with the gate scaled by the previous pass's band
 SETTLE_GATE_PASSES = 2
