@@ -239,6 +239,13 @@ def test_virtual_ur10e_payload_target():
     det = [k for k, nm in enumerate(names) if nm in fit.determined]
     for k in det:
         assert abs(est[k] - truth[k]) <= 0.2 * abs(truth[k]), (names[k], est[k], truth[k], fit.std["inertia"][k])
+    # what the test can always check: the reported std of the principal moments covers their
+    # error within 3 std (measured here: -2.5, -2.4, -2.3 std, one-sided: a bias the std
+    # does not model, README "Payload identification"), so an undetermined entry is flagged
+    # for the right reason
+    std = np.asarray(fit.std["inertia"], float)
+    for k in (0, 3, 5):
+        assert abs(est[k] - truth[k]) <= 3.0 * std[k], (names[k], est[k], truth[k], std[k])
 
 
 # ----------------------------------------------------------------------------- real UR10e
