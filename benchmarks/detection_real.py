@@ -340,12 +340,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--gain", type=float, default=40.0,
                     help="momentum gain L (1/s) of --friction, --creep and --settle-gate")
     args = ap.parse_args(argv)
-    if args.friction:
-        return friction_main(args)
-    if args.creep:
-        return creep_main(args)
-    if args.settle_gate:
-        return gate_main(args)
+    for sweep in SWEEPS:
+        if getattr(args, sweep):
+            return sweep_main(args, sweep)
     if args.print_json:
         import json
 
@@ -426,82 +423,38 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
             "loro_first_capture_s": capture, "rest_seconds": st.fit_info["rest_seconds"]}
 
 
-def friction_main(args) -> dict:
-    """--friction: the standstill scheme with each detection-time friction sign (one model,
-    the same logs); prints one row per sign and writes the JSON."""
+#: the one-knob sweeps of the standstill scheme: flag -> (args attribute, standstill_part
+#: keyword, table label, benchmark name, results file)
+SWEEPS = {"friction": ("friction", "friction", "friction sign at detection", "--friction", "detection_real_friction.json"),
+          "creep": ("creep", "creep", "creep factor", "--creep", "detection_real_creep.json"),
+          "settle_gate": ("settle_gate", "gate", "settle gate", "--settle-gate", "detection_real_gate.json")}
+
+
+def sweep_main(args, sweep: str) -> dict:
+    """--friction / --creep / --settle-gate: the standstill scheme with each value of one knob
+    (one model, the same logs); prints one row per value and writes the JSON."""
     import _real_standstill as rs
 
+    attr, kw, label, flag, default_file = SWEEPS[sweep]
     if not DATA.is_dir():
         sys.exit(f"skipped: {DATA} not found")
     t0 = time.perf_counter()
     model = identified_model()
     logs = rs.load(DATA, K)
     parts = {}
-    for v in args.friction:
+    for v in getattr(args, attr):
         t1 = time.perf_counter()
-        parts[v] = standstill_part(model, args.gain, v, schemes=("standstill",), logs=logs)
-        parts[v]["seconds"] = time.perf_counter() - t1
-        print_friction({v: parts[v]}, header=not len(parts) - 1, flush=True)
-    payload = {"benchmark": "detection_real --friction", "machine": machine(), "seconds": time.perf_counter() - t0,
-               "observer": f"momentum L={args.gain:g}/s", "scheme": "standstill", "drive_gains": K.tolist(),
-               "model": {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign,
-                         "friction_sign_velocity": model.friction_sign_velocity, "fc": list(model.friction["fc"])},
-               "variants": parts}
-    path = args.json or str(Path(__file__).resolve().parent / "results" / "detection_real_friction.json")
-    print(f"\n{payload['seconds']:.0f} s")
-    write_json(path, payload)
-    return payload
-
-
-def creep_main(args) -> dict:
-    """--creep: the standstill scheme with each creep factor (one model, the same logs); prints
-    one row per factor and writes the JSON."""
-    import _real_standstill as rs
-
-    if not DATA.is_dir():
-        sys.exit(f"skipped: {DATA} not found")
-    t0 = time.perf_counter()
-    model = identified_model()
-    logs = rs.load(DATA, K)
-    parts = {}
-    for f in args.creep:
-        t1 = time.perf_counter()
-        key = "off" if f == 0 else f"{f:g}"
-        parts[key] = standstill_part(model, args.gain, "model", schemes=("standstill",), logs=logs, creep=f)
+        key = v if sweep == "friction" else ("off" if v == 0 else f"{v:g}")
+        parts[key] = standstill_part(model, args.gain, schemes=("standstill",), logs=logs, **{kw: v})
         parts[key]["seconds"] = time.perf_counter() - t1
-        print_friction({key: parts[key]}, header=not len(parts) - 1, flush=True, label="creep factor")
-    payload = {"benchmark": "detection_real --creep", "label": "creep factor", "machine": machine(),
+        print_friction({key: parts[key]}, header=not len(parts) - 1, flush=True, label=label)
+    mdl = {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign}
+    if sweep == "friction":
+        mdl |= {"friction_sign_velocity": model.friction_sign_velocity, "fc": list(model.friction["fc"])}
+    payload = {"benchmark": f"detection_real {flag}", "label": label, "machine": machine(),
                "seconds": time.perf_counter() - t0, "observer": f"momentum L={args.gain:g}/s", "scheme": "standstill",
-               "drive_gains": K.tolist(), "model": {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign},
-               "variants": parts}
-    path = args.json or str(Path(__file__).resolve().parent / "results" / "detection_real_creep.json")
-    print(f"\n{payload['seconds']:.0f} s")
-    write_json(path, payload)
-    return payload
-
-
-def gate_main(args) -> dict:
-    """--settle-gate: the standstill scheme with each settle gate (one model, the same logs);
-    prints one row per gate and writes the JSON."""
-    import _real_standstill as rs
-
-    if not DATA.is_dir():
-        sys.exit(f"skipped: {DATA} not found")
-    t0 = time.perf_counter()
-    model = identified_model()
-    logs = rs.load(DATA, K)
-    parts = {}
-    for g in args.settle_gate:
-        t1 = time.perf_counter()
-        key = "off" if g == 0 else f"{g:g}"
-        parts[key] = standstill_part(model, args.gain, "model", schemes=("standstill",), logs=logs, gate=g)
-        parts[key]["seconds"] = time.perf_counter() - t1
-        print_friction({key: parts[key]}, header=not len(parts) - 1, flush=True, label="settle gate")
-    payload = {"benchmark": "detection_real --settle-gate", "label": "settle gate", "machine": machine(),
-               "seconds": time.perf_counter() - t0, "observer": f"momentum L={args.gain:g}/s", "scheme": "standstill",
-               "drive_gains": K.tolist(), "model": {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign},
-               "variants": parts}
-    path = args.json or str(Path(__file__).resolve().parent / "results" / "detection_real_gate.json")
+               "drive_gains": K.tolist(), "model": mdl, "variants": parts}
+    path = args.json or str(Path(__file__).resolve().parent / "results" / default_file)
     print(f"\n{payload['seconds']:.0f} s")
     write_json(path, payload)
     return payload

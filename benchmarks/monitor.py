@@ -44,7 +44,6 @@ HOST = "127.0.0.91"
 
 
 def _setup(d: Path) -> Path:
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io import write_log
     from mbcd.robots import ur10e
@@ -52,10 +51,8 @@ def _setup(d: Path) -> Path:
 
     r = ur10e()
     truth = default_truth(r)
-    pi = truth.robot.parameters.vector
-    b = compute_base_parameters(r)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
-                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(d / "model.json")
+    IdentifiedModel.from_standard(r, truth.robot.parameters.vector, method="truth", drive_gains=truth.drive_gains,
+                                  friction_sign_velocity=truth.sign_velocity).to_json(d / "model.json")
     for seed in (5, 6):
         log = simulate(r, preset="hold", duration=8.0, rate=500.0, seed=seed).log
         write_log(dataclasses.replace(log, tau=None, tau_target=None, tau_ext=None, collision=None),

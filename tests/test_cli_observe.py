@@ -39,7 +39,6 @@ def mbcd(*args, check=True):
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io import write_log
     from mbcd.robots import ur10e
@@ -48,10 +47,8 @@ def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("cli_observe")
     vr = VirtualRobot(ur10e(), sensors=SensorConfig.off())
     truth = vr.truth
-    pi = truth.robot.parameters.vector
-    b = compute_base_parameters(ur10e())
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
-                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(d / "model.json")
+    IdentifiedModel.from_standard(ur10e(), truth.robot.parameters.vector, method="truth", drive_gains=truth.drive_gains,
+                                  friction_sign_velocity=truth.sign_velocity).to_json(d / "model.json")
     traj = vr.preset("hold", 2.5, np.random.default_rng(0))
     res = vr.run(traj, 2.5, rate=RATE, collisions=[Push(t=ONSET, link=4, force=60.0, rise=0.05, hold=1.0)])
     write_log(res.log, d / "run.csv")

@@ -24,7 +24,6 @@ ONSET, HOLD_ONSET = 6.0, 4.0
 
 @pytest.fixture(scope="module")
 def d(tmp_path_factory):
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io import write_log
     from mbcd.robots import ur10e
@@ -33,10 +32,8 @@ def d(tmp_path_factory):
     d = tmp_path_factory.mktemp("cli_schemes")
     r = ur10e()
     truth = default_truth(r)
-    pi = truth.robot.parameters.vector
-    b = compute_base_parameters(r)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
-                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(d / "model.json")
+    IdentifiedModel.from_standard(r, truth.robot.parameters.vector, method="truth", drive_gains=truth.drive_gains,
+                                  friction_sign_velocity=truth.sign_velocity).to_json(d / "model.json")
     runs = (("free1", "ptp", 1, 10.0, []), ("free2", "ptp", 2, 10.0, []),
             ("hit", "ptp", 1, 10.0, [Push(t=ONSET, link=4, force=100.0, rise=0.2)]),
             ("hold1", "hold", 5, 8.0, []), ("hold2", "hold", 6, 8.0, []),

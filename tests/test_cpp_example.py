@@ -101,18 +101,15 @@ def test_cpp_collision_monitor_detects_a_push_and_nothing_on_a_free_run(examples
     # thresholds from two collision-free runs, with the observer the C++ program runs; the two
     # text files the program reads come from `mbcd export-cpp` (model JSON + thresholds JSON)
     from mbcd.detection import model_identity, observer_identity
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
 
-    pi = model.parameters.vector
-    im = IdentifiedModel("ur10e", None, pi, compute_base_parameters(model).to_base(pi),
-                         compute_base_parameters(model), friction_sign_velocity=model.friction_sign_velocity,
-                         method="truth")
+    im = IdentifiedModel.from_standard(model, model.parameters.vector, method="truth",
+                                       friction_sign_velocity=model.friction_sign_velocity)
     im.to_json(tmp_path / "model.json")
     obs = make_observer("momentum", model, gain=30.0)
     fit = [run(s, 20.0)[1] for s in (301, 302)]
     thr = StaticThresholds.fit([(obs.run(f), f.t) for f in fit], margin=0.1, min_duration=5,
-                               model=model_identity("ur10e", pi), observer=observer_identity("momentum", {"gain": 30.0}))
+                               model=model_identity("ur10e", im.standard), observer=observer_identity("momentum", {"gain": 30.0}))
     thr.to_json(tmp_path / "thr.json")
     exp = subprocess.run([sys.executable, "-c", "from mbcd.cli import main; main()", "export-cpp", "--model",
                           str(tmp_path / "model.json"), "--thresholds", str(tmp_path / "thr.json"), "--out-dir",
@@ -173,7 +170,6 @@ def test_cpp_collision_monitor_runs_standstill_bounds_like_python(examples, tmp_
     from mbcd import sim
     from mbcd.detection import load_thresholds
     from mbcd.detection.standstill import command_signal
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io import read_log
     from mbcd.observers import make_observer
@@ -182,10 +178,9 @@ def test_cpp_collision_monitor_runs_standstill_bounds_like_python(examples, tmp_
 
     nominal = ur10e()
     truth = sim.default_truth(nominal)
-    pi = truth.robot.parameters.vector
-    b = compute_base_parameters(nominal)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
-                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(tmp_path / "model.json")
+    IdentifiedModel.from_standard(nominal, truth.robot.parameters.vector, method="truth",
+                                  drive_gains=truth.drive_gains,
+                                  friction_sign_velocity=truth.sign_velocity).to_json(tmp_path / "model.json")
     runs = {"free": ("ptp", 11, 10.0, []), "hold1": ("hold", 12, 6.0, []), "hold2": ("hold", 13, 6.0, []),
             "hold3": ("hold", 14, 6.0, []),
             "hit": ("hold", 15, 6.0, [sim.Push(t=4.0, link=4, force=25.0, rise=0.3)])}
@@ -233,7 +228,6 @@ def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, t
     from mbcd import sim
     from mbcd.detection import load_thresholds
     from mbcd.detection.multi import MultiThresholds
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io.control_files import read_channel_file
     from mbcd.workflow.channels import read_runs
@@ -242,10 +236,9 @@ def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, t
 
     nominal = ur10e()
     truth = sim.default_truth(nominal)
-    pi = truth.robot.parameters.vector
-    b = compute_base_parameters(nominal)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
-                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(tmp_path / "model.json")
+    IdentifiedModel.from_standard(nominal, truth.robot.parameters.vector, method="truth",
+                                  drive_gains=truth.drive_gains,
+                                  friction_sign_velocity=truth.sign_velocity).to_json(tmp_path / "model.json")
     runs = {"free": ("ptp", 11, 10.0, []), "hold1": ("hold", 12, 6.0, []), "hold2": ("hold", 13, 6.0, []),
             "hold3": ("hold", 14, 6.0, []),
             "hit": ("hold", 15, 6.0, [sim.Push(t=4.0, link=4, force=25.0, rise=0.3)]),

@@ -31,7 +31,6 @@ def _strip(log):
 
 @pytest.fixture(scope="module")
 def d(tmp_path_factory):
-    from mbcd.identification import compute_base_parameters
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io import write_log
     from mbcd.robots import ur10e
@@ -40,10 +39,8 @@ def d(tmp_path_factory):
     d = tmp_path_factory.mktemp("monitor")
     r = ur10e()
     truth = default_truth(r)
-    pi = truth.robot.parameters.vector
-    b = compute_base_parameters(r)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, drive_gains=truth.drive_gains,
-                    friction_sign_velocity=truth.sign_velocity, method="truth").to_json(d / "model.json")
+    IdentifiedModel.from_standard(r, truth.robot.parameters.vector, method="truth", drive_gains=truth.drive_gains,
+                                  friction_sign_velocity=truth.sign_velocity).to_json(d / "model.json")
     for name, seed, coll in (("hold5", 5, []), ("hold6", 6, []),
                              ("hit", 7, [Push(t=2.0, link="forearm_link", force=80.0)])):
         write_log(_strip(simulate(r, preset="hold", duration=8.0 if name != "hit" else 4.0, rate=RATE, seed=seed,
@@ -125,17 +122,17 @@ def test_a_gap_is_counted_and_not_differentiated_across(d):
     assert isinstance(m, Monitor)
 
 
-@pytest.mark.skipif(pytest.importorskip("rtde_receive", reason="ur_rtde not installed") is None, reason="")
-def test_served_session_is_detected_live_and_agrees_offline(d, tmp_path):
-    """serve 4 s with a push at 2 s on 127.0.0.77, monitor it with ur_rtde, detect offline."""
-    host, rec, served = "127.0.0.77", tmp_path / "rec.csv", tmp_path / "served.csv"
+def served_session(thr, host: str, rec, served, serve_args=(), monitor_args=()):
+    """`mbcd serve` 4 s of a hold with an 80 N forearm push at 2 s on ``host`` (``--log served``),
+    read live by `mbcd monitor --rtde` (``--record rec``); both must exit 0. Returns the monitor's
+    completed process, its events, its --json summary and the server's --json summary."""
     cli = [sys.executable, "-c", "from mbcd.cli import main; main()"]
     srv = subprocess.Popen([*cli, "serve", "--preset", "hold", "--duration", "4", "--rate", "500", "--seed", "7",
                             "--collision", "push:t=2,link=forearm_link,force=80", "--host", host, "--log", str(served),
-                            "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            *map(str, serve_args), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        p = subprocess.run([*cli, "monitor", "--thresholds", str(d / "thr.json"), "--rtde", host, "--duration", "3.9",
-                            "--record", str(rec), "--reconnect", "2", "--json"],
+        p = subprocess.run([*cli, "monitor", "--thresholds", str(thr), "--rtde", host, "--duration", "3.9",
+                            "--record", str(rec), *map(str, monitor_args), "--reconnect", "2", "--json"],
                            capture_output=True, text=True, timeout=180)
         out, err = srv.communicate(timeout=60)
     finally:
@@ -144,7 +141,14 @@ def test_served_session_is_detected_live_and_agrees_offline(d, tmp_path):
     assert p.returncode == 0, p.stderr
     assert srv.returncode == 0, err
     lines = [json.loads(x) for x in p.stdout.splitlines()]
-    events, summary = lines[:-1], lines[-1]
+    return p, lines[:-1], lines[-1], json.loads(out)
+
+
+@pytest.mark.skipif(pytest.importorskip("rtde_receive", reason="ur_rtde not installed") is None, reason="")
+def test_served_session_is_detected_live_and_agrees_offline(d, tmp_path):
+    """serve 4 s with a push at 2 s on 127.0.0.77, monitor it with ur_rtde, detect offline."""
+    host, rec, served = "127.0.0.77", tmp_path / "rec.csv", tmp_path / "served.csv"
+    p, events, summary, _ = served_session(d / "thr.json", host, rec, served)
     assert summary["samples"] > 0 and events, (summary, p.stderr)
     first = events[0]
     assert 2.0 <= first["time"] <= 2.1, first  # within 100 ms of the onset (robot clock)

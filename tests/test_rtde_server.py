@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
-from test_monitor import d  # noqa: E402,F401 - the thresholds fixture (fitted on simulated holds)
+from test_monitor import d, served_session  # noqa: E402,F401 - the thresholds fixture (fitted on simulated holds)
 
 HOST = "127.0.0.61"
 
@@ -233,31 +233,13 @@ def test_served_push_is_detected_live_and_every_drop_is_a_gap_in_the_recording(d
     its --record file, which equal the served samples (--log) missing from the recording; the
     drop causes (--timing of both) account for each. 0 drops is not asserted: the suite's
     machine load is not controlled."""
-    import json
-    import subprocess
-    import sys
-
     from mbcd.io import read_log
     from mbcd.io.rtde_stream import drop_causes, read_timing
 
     host = "127.0.0.64"
     rec, served, st, ct = (tmp_path / n for n in ("rec.csv", "served.csv", "served.npz", "monitor.npz"))
-    cli = [sys.executable, "-c", "from mbcd.cli import main; main()"]
-    srv = subprocess.Popen([*cli, "serve", "--preset", "hold", "--duration", "4", "--rate", "500", "--seed", "7",
-                            "--collision", "push:t=2,link=forearm_link,force=80", "--host", host, "--log", str(served),
-                            "--timing", str(st), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        p = subprocess.run([*cli, "monitor", "--thresholds", str(d / "thr.json"), "--rtde", host, "--duration", "3.9",
-                            "--record", str(rec), "--timing", str(ct), "--reconnect", "2", "--json"],
-                           capture_output=True, text=True, timeout=180)
-        out, err = srv.communicate(timeout=60)
-    finally:
-        if srv.poll() is None:
-            srv.kill()
-    assert p.returncode == 0, p.stderr
-    assert srv.returncode == 0, err
-    lines = [json.loads(x) for x in p.stdout.splitlines()]
-    events, summary = lines[:-1], lines[-1]
+    p, events, summary, served_summary = served_session(d / "thr.json", host, rec, served, ("--timing", st),
+                                                        ("--timing", ct))
     assert events and 2.0 <= events[0]["time"] <= 2.1, (events, summary)
     r, s = read_log(rec), read_log(served)
     k = np.rint(r.t * 500.0).astype(int)
@@ -266,7 +248,7 @@ def test_served_push_is_detected_live_and_every_drop_is_a_gap_in_the_recording(d
     missing = int(np.sum((ks >= k[0]) & (ks <= k[-1]) & ~np.isin(ks, k)))
     causes = drop_causes(read_timing(st), read_timing(ct), 500.0)
     print(f"served session: {summary['samples']} samples, {summary['dropped']} dropped, causes {causes}, "
-          f"server {json.loads(out)['late_samples']} late")
+          f"server {served_summary['late_samples']} late")
     assert summary["samples"] == r.n_samples
     assert summary["dropped"] == gaps == missing == causes["dropped"]
     assert causes["server_burst"] + causes["client_stall"] + causes["receiver"] == causes["dropped"]

@@ -73,6 +73,19 @@ class IdentifiedModel:
         if self.friction_sign not in FRICTION_SIGNS:
             raise InputError(f"friction_sign is {self.friction_sign!r}; expected one of {', '.join(FRICTION_SIGNS)}")
 
+    @classmethod
+    def from_standard(cls, robot, standard, *, method: str, base_set: BaseParameters | None = None,
+                      **fields) -> "IdentifiedModel":
+        """A model holding a given eq. 3 vector ``standard`` (14n,) of ``robot`` (a Robot): a
+        published set, the virtual robot's truth. Its base parameters are computed on
+        ``base_set`` (default :func:`compute_base_parameters` of the robot); ``fields``: the
+        other dataclass fields (drive_gains, friction_sign, friction_sign_velocity, meta...)."""
+        from .base_parameters import compute_base_parameters
+
+        b = compute_base_parameters(robot) if base_set is None else base_set
+        pi = np.asarray(standard, float).reshape(-1)
+        return cls(robot.name, robot.source, pi, b.to_base(pi), b, method=method, **fields)
+
     @property
     def parameters(self) -> StandardParameters:
         return StandardParameters(self.standard.copy())

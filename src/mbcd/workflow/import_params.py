@@ -79,7 +79,7 @@ def import_parameters(robot, table, format: str, *, out, frames=None, friction_s
     ``friction_sign``: (kind, velocity) of the Coulomb sign, default the format's
     (:data:`TABLE_FRICTION_SIGN`). The model's ``method`` is 'imported' and its ``meta``
     records the table, its format, the frames file and the frame map."""
-    from ..identification import IdentifiedModel, compute_base_parameters
+    from ..identification import IdentifiedModel
     from ..io.atomic import check_writable
     from ..io.params_table import TABLE_FORMATS, read_parameter_table
     from ..model.frames import joint_frame_map
@@ -105,14 +105,12 @@ def import_parameters(robot, table, format: str, *, out, frames=None, friction_s
             raise InputError(str(exc), file=frames_path) from None
         pi = fmap.apply(pi)
     kind, v = TABLE_FRICTION_SIGN[fmt] if friction_sign is None else friction_sign
-    base = compute_base_parameters(robot)
     meta = {"source": {"table": str(Path(table).resolve()), "format": fmt,
                        "frames": None if frames_path is None else str(frames_path.resolve())},
             "friction_sign": {"kind": kind, "velocity": v}}
     if fmap is not None:
         meta["frame_map"] = fmap.summary()
-    model = IdentifiedModel(robot_name=robot.name, robot_source=robot.source, standard=pi, base=base.to_base(pi),
-                            base_set=base, drive_gains=pub.drive_gains, friction_sign=kind,
-                            friction_sign_velocity=v, method="imported", meta=meta)
+    model = IdentifiedModel.from_standard(robot, pi, method="imported", drive_gains=pub.drive_gains,
+                                          friction_sign=kind, friction_sign_velocity=v, meta=meta)
     model.to_json(out, overwrite=overwrite)
     return ImportOutcome(model=model, out=Path(out), table=pub, frame_map=fmap, frames=frames_path)

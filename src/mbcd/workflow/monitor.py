@@ -328,17 +328,11 @@ def build_served_run(nominal, *, trajectory=None, preset: str = "hold", duration
                      seed: int = 0, keep: bool = True):
     """The virtual robot's run for ``mbcd serve`` (``keep``: every served sample, for --log): a reset stepper (the same request as
     ``mbcd simulate``) wrapped as a :class:`mbcd.sim.rtde_server.ServedRun`."""
-    from ..sim import Payload, SensorConfig, VirtualRobot, default_truth, parse_collision
     from ..sim.rtde_server import ServedRun
-    from .simulate import trajectory_from_file
+    from .simulate import virtual_run
 
-    truth = default_truth(nominal, payload=None if payload is None else Payload(mass=payload, com=(0.0, 0.0, 0.0)))
-    vr = VirtualRobot(nominal, truth, sensors=SensorConfig() if noise else SensorConfig.off())
-    if trajectory is not None:
-        traj = trajectory_from_file(vr, trajectory, duration)
-    else:
-        traj = vr.preset(preset, duration, np.random.default_rng([seed, 1]))
-    colls = [parse_collision(c) for c in collisions]
+    truth, vr, traj, colls = virtual_run(nominal, trajectory=trajectory, preset=preset, duration=duration,
+                                         collisions=collisions, noise=noise, payload=payload, seed=seed)
     st = vr.stepper().reset(traj, duration, rate=rate, seed=seed, collisions=colls)
     meta = {"robot": nominal.name, "rate_hz": float(rate), "source": "mbcd serve (RTDE)",
             "drive_gains": truth.drive_gains.tolist(), "sim": {"preset": preset, "seed": seed,

@@ -71,9 +71,22 @@ def simulate_run(nominal, out: Path, *, trajectory: Optional[Path] = None, prese
     ``payload_com`` m with ``payload_inertia`` (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) kg*m^2 about it, None:
     a point mass) along ``trajectory`` or a ``preset`` and write the log to ``out``.
     ``collisions``: texts of :func:`mbcd.sim.parse_collision`."""
+    from ..io import write_log
+
+    _, vr, traj, colls = virtual_run(nominal, trajectory=trajectory, preset=preset, duration=duration,
+                                     collisions=collisions, noise=noise, payload=payload, payload_com=payload_com,
+                                     payload_inertia=payload_inertia, seed=seed)
+    res = vr.run(traj, duration, rate=rate, collisions=colls, seed=seed, progress=progress)
+    return SimulationOutcome(write_log(res.log, out, overwrite=overwrite), res, rate)
+
+
+def virtual_run(nominal, *, trajectory: Optional[Path] = None, preset: str = "ptp", duration: float = 10.0,
+                collisions: Sequence[str] = (), noise: bool = True, payload: Optional[float] = None,
+                payload_com=(0.0, 0.0, 0.0), payload_inertia=None, seed: int = 0):
+    """(truth, VirtualRobot, reference trajectory, parsed collisions) of one ``mbcd simulate`` /
+    ``mbcd serve`` request (arguments and units as :func:`simulate_run`)."""
     import numpy as np
 
-    from ..io import write_log
     from ..sim import Payload, SensorConfig, VirtualRobot, default_truth, parse_collision
 
     load = None if payload is None else Payload(mass=payload, com=tuple(payload_com),
@@ -84,6 +97,4 @@ def simulate_run(nominal, out: Path, *, trajectory: Optional[Path] = None, prese
         traj = trajectory_from_file(vr, trajectory, duration)
     else:
         traj = vr.preset(preset, duration, np.random.default_rng([seed, 1]))
-    colls = [parse_collision(c) for c in collisions]
-    res = vr.run(traj, duration, rate=rate, collisions=colls, seed=seed, progress=progress)
-    return SimulationOutcome(write_log(res.log, out, overwrite=overwrite), res, rate)
+    return truth, vr, traj, [parse_collision(c) for c in collisions]
