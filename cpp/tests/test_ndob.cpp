@@ -18,6 +18,7 @@
 #include "mbcd/observers/all.hpp"
 
 #include "check.hpp"
+#include "test_models.hpp"
 
 using mbcd::Matrix;
 using mbcd::Vector;
@@ -55,19 +56,6 @@ mbcd::Model odd_chain() {
   }
   x += "</robot>";
   return mbcd::Model::from_urdf_string(x, "odd_chain");
-}
-
-// Rotor inertia and friction on every joint, so every term of eq. 1 is exercised.
-void add_rotor_and_friction(mbcd::Model& model) {
-  Vector pi = model.standard_parameters();
-  for (int i = 0; i < model.nv(); ++i) {
-    pi[14 * i + mbcd::kRotorInertia] = 0.05 + 0.01 * i;
-    pi[14 * i + mbcd::kViscous] = 2.0 + i;
-    pi[14 * i + mbcd::kCoulomb] = 1.0 + 0.5 * i;
-    pi[14 * i + mbcd::kOffset] = 0.1 * i;
-  }
-  model.set_standard_parameters(pi);
-  model.set_friction_sign_velocity(0.01);
 }
 
 double rel(const Matrix& a, const Matrix& b) { return (a - b).cwiseAbs().maxCoeff() / std::max(1e-300, b.cwiseAbs().maxCoeff()); }
@@ -151,11 +139,11 @@ void check_step(const mbcd::Model& model, const char* name) {
 int main() {
   mbcd::Model ur = mbcd::Model::from_urdf_file(MBCD_SOURCE_DIR "/src/mbcd/robots/ur10e.urdf");
   check_terms(ur, "ur10e");
-  add_rotor_and_friction(ur);
+  mbcd_test::add_rotor_and_friction(ur);
   check_terms(ur, "ur10e+rotor");
   check_step(ur, "ur10e+rotor");
   mbcd::Model odd = odd_chain();
-  add_rotor_and_friction(odd);
+  mbcd_test::add_rotor_and_friction(odd);
   check_terms(odd, "odd_chain");
   check_step(odd, "odd_chain");
   if (::mbcd_test::failures()) std::fprintf(stderr, "%d failure(s)\n", ::mbcd_test::failures());

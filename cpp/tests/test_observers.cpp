@@ -19,6 +19,7 @@
 
 // ---- minimal assertions
 #include "check.hpp"
+#include "test_models.hpp"
 
 using mbcd::Matrix;
 using mbcd::Vector;
@@ -27,17 +28,7 @@ namespace {
 
 mbcd::Model load_model() {
   mbcd::Model model = mbcd::Model::from_urdf_file(MBCD_SOURCE_DIR "/src/mbcd/robots/ur10e.urdf");
-  // Add rotor inertia and friction so every term of eq. 1 is exercised.
-  Vector pi = model.standard_parameters();
-  const int n = model.nv();
-  for (int i = 0; i < n; ++i) {
-    pi[14 * i + mbcd::kRotorInertia] = 0.05 + 0.01 * i;
-    pi[14 * i + mbcd::kViscous] = 2.0 + i;
-    pi[14 * i + mbcd::kCoulomb] = 1.0 + 0.5 * i;
-    pi[14 * i + mbcd::kOffset] = 0.1 * i;
-  }
-  model.set_standard_parameters(pi);
-  model.set_friction_sign_velocity(0.01);
+  mbcd_test::add_rotor_and_friction(model);
   return model;
 }
 
