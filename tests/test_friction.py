@@ -187,7 +187,9 @@ def test_stribeck_fit_on_jointwise_runs_lowers_the_residual(ur10e_data, ur10e_id
     for j, log in logs.items():
         pr = process(log.t, log.q, log.qd, log.current * m.drive_gains)
         for r, out in ((lin_r, rms_lin), (nl_r, rms_nl)):
-            out[j] = np.sqrt(np.mean((pr.tau[:, j] - r.inverse_dynamics(pr.q, pr.qd, pr.qdd)[:, j]) ** 2))
+            # the model as the observers evaluate it: the whole friction at the measured torque
+            pred = r.rigid_body_torque(pr.q, pr.qd, pr.qdd) + r.friction_at_torque(pr.qd, pr.tau)
+            out[j] = np.sqrt(np.mean((pr.tau[:, j] - pred[:, j]) ** 2))
     # the fit's own rms (offline formula) is the residual of the core-evaluated model
     np.testing.assert_allclose(rms_nl, nl.rms, rtol=1e-6)
     print("jointwise RMS linear", rms_lin.round(3), "Stribeck", rms_nl.round(3))

@@ -594,8 +594,11 @@ def test_dead_band_fit_predicts_real_holds_without_coulomb(ur10e_data):
 
     log = read_ur31(ur10e_data / "identification_data" / "ur-20_02_10-30sec_12harm.csv", rows="635:3510",
                     drive_gains=K_TABLE2)
-    m_db, _ = identify(ur10e(), log, method="sdp", drive_gains=K_TABLE2, friction_sign="dead_band")
-    m_ex, _ = identify(ur10e(), log, method="sdp", drive_gains=K_TABLE2, friction_sign="exact")
+    # the sign alone is compared: without the load-dependent term, which each sign's fit would
+    # size differently (with it, joint 2's worst hold is 2.8 % worse for the dead band)
+    m_db, _ = identify(ur10e(), log, method="sdp", drive_gains=K_TABLE2, friction_sign="dead_band",
+                       load_friction=False)
+    m_ex, _ = identify(ur10e(), log, method="sdp", drive_gains=K_TABLE2, friction_sign="exact", load_friction=False)
     assert (m_db.friction_sign, m_db.friction_sign_velocity) == ("dead_band", DEAD_BAND_VELOCITY)
     db = m_db.robot()
     worst = {"db": np.zeros(6), "ex": np.zeros(6)}

@@ -74,6 +74,7 @@ std::unique_ptr<ModelImpl> make_impl(pinocchio::Model&& pin, const std::string& 
   impl->fs = Vector::Constant(m.nv, std::numeric_limits<double>::quiet_NaN());
   impl->vst = impl->fs;
   impl->stribeck.assign(static_cast<std::size_t>(m.nv), 0);
+  impl->mu = Vector::Zero(m.nv);
   impl->pin_no_gravity = impl->pin;
   impl->pin_no_gravity.gravity.setZero();
   return impl;
@@ -245,6 +246,34 @@ void Model::clear_friction_stribeck() noexcept {
   impl_->fs.setConstant(std::numeric_limits<double>::quiet_NaN());
   impl_->vst.setConstant(std::numeric_limits<double>::quiet_NaN());
   std::fill(impl_->stribeck.begin(), impl_->stribeck.end(), 0);
+}
+
+bool Model::has_load_friction() const noexcept { return impl_->load_friction; }
+Vector Model::load_friction() const { return impl_->mu; }
+
+void Model::set_load_friction(const ConstVectorRef& mu) {
+  const int n = nv();
+  if (mu.size() != n) {
+    std::ostringstream os;
+    os << "load-dependent friction has " << mu.size() << " coefficients; expected " << n << " (one per joint)";
+    throw std::invalid_argument(os.str());
+  }
+  for (int j = 0; j < n; ++j) {
+    // mu < 1 keeps tau - mu |tau| s strictly increasing in tau, so inverse dynamics has one solution.
+    if (!std::isfinite(mu[j]) || mu[j] < 0.0 || mu[j] >= 1.0) {
+      std::ostringstream os;
+      os << "load-dependent friction of joint '" << impl_->joint_names[j] << "': mu = " << mu[j]
+         << "; expected 0 <= mu < 1 (the Coulomb friction per N*m of transmitted torque)";
+      throw std::invalid_argument(os.str());
+    }
+  }
+  impl_->mu = mu;
+  impl_->load_friction = (mu.array() != 0.0).any();
+}
+
+void Model::clear_load_friction() noexcept {
+  impl_->mu.setZero();
+  impl_->load_friction = false;
 }
 
 Eigen::Vector3d Model::gravity() const noexcept { return impl_->pin.gravity.linear(); }

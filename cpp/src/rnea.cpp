@@ -24,6 +24,15 @@ void friction(const Model& model, const ConstVectorRef& qd, VectorRef f) noexcep
   }
 }
 
+void friction(const Model& model, const ConstVectorRef& qd, const ConstVectorRef& tau, VectorRef f) noexcept {
+  friction(model, qd, f);
+  const auto& m = model.impl();
+  if (!m.load_friction) return;
+  for (Eigen::Index i = 0; i < qd.size(); ++i) {
+    f[i] += m.mu[i] * std::abs(tau[i]) * detail::friction_sign(qd[i], m.sign_kind, m.sign_velocity[i]);
+  }
+}
+
 void inverse_dynamics(const Model& model, Data& data, const ConstVectorRef& q, const ConstVectorRef& qd,
                       const ConstVectorRef& qdd, VectorRef tau) noexcept {
   auto& d = data.impl();
@@ -31,6 +40,14 @@ void inverse_dynamics(const Model& model, Data& data, const ConstVectorRef& q, c
   tau = pinocchio::rnea(model.impl().pin, d.pin, q, qd, qdd);
   friction(model, qd, d.tau_friction);
   tau += d.tau_friction;
+  const auto& m = model.impl();
+  if (!m.load_friction) return;
+  // tau = x + mu |tau| s: with mu |s| < 1, tau has the sign of x and tau = x / (1 - mu s sign(x)).
+  for (Eigen::Index i = 0; i < tau.size(); ++i) {
+    const double s = detail::friction_sign(qd[i], m.sign_kind, m.sign_velocity[i]);
+    const double x = tau[i];
+    tau[i] = x / (1.0 - m.mu[i] * s * (x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0)));
+  }
 }
 
 void coriolis(const Model& model, Data& data, const ConstVectorRef& q, const ConstVectorRef& qd,

@@ -125,6 +125,51 @@ void test_friction(mbcd::Model model) {
   CHECK(!model.has_friction_stribeck());
 }
 
+// Load-dependent friction: inverse dynamics solves tau = x + mu |tau| s(qd) (x: the model without
+// mu), friction(qd, tau) adds mu |tau| s, no allocation, and bad mu is refused (model unchanged).
+void test_load_friction(mbcd::Model model) {
+  const int n = model.nv();
+  mbcd::Model plain = model;
+  model.set_friction_sign(mbcd::FrictionSign::smooth, 0.01);
+  plain.set_friction_sign(mbcd::FrictionSign::smooth, 0.01);
+  Eigen::VectorXd mu = Eigen::VectorXd::Zero(n);
+  mu << 0.02, 0.08, 0.06, 0.1, 0.0, 0.3;
+  CHECK(!model.has_load_friction());
+  model.set_load_friction(mu);
+  CHECK(model.has_load_friction() && model.load_friction() == mu);
+  mbcd::Data d(model), dp(plain);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::VectorXd q(n), qd(n), qdd(n), tau(n), x(n), f(n), f0(n);
+  for (int trial = 0; trial < 20; ++trial) {
+    for (int j = 0; j < n; ++j) {
+      q[j] = 3 * u(rng);
+      qd[j] = (trial % 4 == 0) ? 0.003 * u(rng) : u(rng);
+      qdd[j] = 2 * u(rng);
+    }
+    const long long before = mbcd_test::allocations();
+    mbcd::inverse_dynamics(model, d, q, qd, qdd, tau);
+    mbcd::friction(model, qd, tau, f);
+    CHECK(mbcd_test::allocations() == before);
+    mbcd::inverse_dynamics(plain, dp, q, qd, qdd, x);
+    mbcd::friction(model, qd, f0);
+    for (int j = 0; j < n; ++j) {
+      const double s = sign_ref(qd[j], mbcd::FrictionSign::smooth, 0.01);
+      CHECK(std::fabs(tau[j] - mu[j] * std::fabs(tau[j]) * s - x[j]) < 1e-9);
+      CHECK(std::fabs(f[j] - f0[j] - mu[j] * std::fabs(tau[j]) * s) < 1e-12);
+    }
+  }
+  Eigen::VectorXd bad = mu;
+  bad[2] = 1.0;
+  CHECK(throws([&] { model.set_load_friction(bad); }));
+  bad[2] = std::numeric_limits<double>::quiet_NaN();
+  CHECK(throws([&] { model.set_load_friction(bad); }));
+  CHECK(throws([&] { model.set_load_friction(mu.head(n - 1)); }));
+  CHECK(model.load_friction() == mu);
+  model.clear_load_friction();
+  CHECK(!model.has_load_friction() && model.load_friction().isZero(0.0));
+}
+
 }  // namespace
 
 int main() {
@@ -180,5 +225,6 @@ int main() {
     CHECK((M * qdd + b + g + f - tau).cwiseAbs().maxCoeff() < 1e-9);
   }
   test_friction(model);
+  test_load_friction(model);
   return mbcd_test::finish("test_dynamics");
 }

@@ -18,6 +18,9 @@
 #include "alloc_counter.hpp"
 
 // ---- minimal assertions
+#include <algorithm>
+#include <cmath>
+
 #include "check.hpp"
 #include "test_models.hpp"
 
@@ -52,21 +55,38 @@ struct Log {
   double dt;
 };
 // tau = ID(q, qd, qdd) - tau_ext, so the lumped disturbance of eq. 13 is tau_ext.
+// With load-dependent friction (Model docs) the drive's torque tau solves
+// tau + tau_ext = x + mu |tau| s(qd), x the rest of eq. 1: tau = (x - e) / (1 - mu s sign(x - e)),
+// written out here from the model without mu.
+double sign_of(const mbcd::Model& model, int i, double qd) {
+  const double v = model.friction_sign_velocities()[i];
+  if (model.friction_sign() == mbcd::FrictionSign::smooth && v > 0) return std::tanh(qd / v);
+  if (model.friction_sign() == mbcd::FrictionSign::dead_band && std::fabs(qd) < v) return 0.0;
+  return qd > 0 ? 1.0 : (qd < 0 ? -1.0 : 0.0);
+}
+
 Log make_log(const mbcd::Model& model, int N, double dt, const std::function<double(int, double)>& ext) {
-  mbcd::Data data(model);
+  mbcd::Model plain = model;
+  plain.clear_load_friction();
+  const Vector mu = model.load_friction();
+  mbcd::Data data(plain);
   const int n = model.nv();
   Log log;
   log.dt = dt;
-  Vector id(n);
+  Vector x(n);
   for (int k = 0; k < N; ++k) {
     const double t = k * dt;
     Sample s = trajectory(n, t);
-    mbcd::inverse_dynamics(model, data, s.q, s.qd, s.qdd, id);
-    Vector e(n);
-    for (int i = 0; i < n; ++i) e[i] = ext(i, t);
+    mbcd::inverse_dynamics(plain, data, s.q, s.qd, s.qdd, x);
+    Vector e(n), tau(n);
+    for (int i = 0; i < n; ++i) {
+      e[i] = ext(i, t);
+      const double r = x[i] - e[i];
+      tau[i] = r / (1.0 - mu[i] * sign_of(model, i, s.qd[i]) * (r > 0 ? 1.0 : (r < 0 ? -1.0 : 0.0)));
+    }
     log.q.push_back(s.q);
     log.qd.push_back(s.qd);
-    log.tau.push_back(id - e);
+    log.tau.push_back(tau);
     log.ext.push_back(e);
   }
   return log;
@@ -227,6 +247,30 @@ int main() {
   test_policies(model);
   test_van_loan(model);
   test_coriolis_options(model);
+  // Load-dependent friction (mu |tau| s on joints 2-3): every observer subtracts it at its measured
+  // tau, allocation-free, and still tracks the step; without the term the estimate is off by it.
+  mbcd::Model with_mu = model;
+  Vector mu = Vector::Zero(model.nv());
+  mu[1] = 0.08;
+  mu[2] = 0.06;
+  with_mu.set_load_friction(mu);
+  test_no_allocation(with_mu);
+  test_tracking(with_mu);
+  {
+    const Log log = make_log(with_mu, 700, 1e-3, [](int, double) { return 0.0; });
+    mbcd::MomentumObserver own(with_mu, {Vector::Constant(model.nv(), 50.0)}), plain(model, {Vector::Constant(model.nv(), 50.0)});
+    double e_own = 0.0, e_plain = 0.0;
+    for (std::size_t k = 0; k < log.q.size(); ++k) {
+      own.step(log.q[k], log.qd[k], log.tau[k], log.dt);
+      plain.step(log.q[k], log.qd[k], log.tau[k], log.dt);
+      if (k > 200) {
+        e_own = std::max(e_own, own.estimate().cwiseAbs().maxCoeff());
+        e_plain = std::max(e_plain, plain.estimate().cwiseAbs().maxCoeff());
+      }
+    }
+    CHECKF(e_own < 0.01 && e_plain > 0.5, "load friction: |tau_d| %.4g (own model), %.4g (model without mu)", e_own,
+           e_plain);
+  }
   if (::mbcd_test::failures()) {
     std::fprintf(stderr, "%d check(s) failed\n", ::mbcd_test::failures());
     return 1;

@@ -50,10 +50,16 @@ void coriolis_transpose_qd_fd(const Model& model, Data& data, const ConstVectorR
 
 /// Friction torque F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd/vst)^2) s(qd)],
 /// N*m: the one friction model (see Model for s and the optional Stribeck term).
+/// Without the load-dependent term (mu |tau| s(qd)), which needs the joint torque.
 void friction(const Model& model, const ConstVectorRef& qd, VectorRef f) noexcept;
 
+/// The whole friction torque at a measured joint torque `tau` (N*m, e.g. K i):
+/// F(qd) + mu |tau| s(qd) (see Model). The observers call this with their tau input.
+void friction(const Model& model, const ConstVectorRef& qd, const ConstVectorRef& tau, VectorRef f) noexcept;
+
 /// Inverse dynamics with rotor inertia and friction:
-/// tau = M(q) qdd + C(q, qd) qd + F(qd) + g(q) (eq. 1 with tau_ext = 0).
+/// tau = M(q) qdd + C(q, qd) qd + F(qd) + g(q) (eq. 1 with tau_ext = 0); with load-dependent
+/// friction, tau solves tau = x + mu |tau| s(qd) for the rest x: tau = x / (1 - mu s sign(x)).
 void inverse_dynamics(const Model& model, Data& data, const ConstVectorRef& q,
                       const ConstVectorRef& qd, const ConstVectorRef& qdd, VectorRef tau) noexcept;
 

@@ -33,6 +33,7 @@ enum class FrictionSign {
 ///
 ///   F_j(qd) = fv qd + fc s(qd) + fo                                   (eq. 1, linear)
 ///           + (fs - fc) exp(-(qd / vst)^2) s(qd)     (optional Stribeck term, section 2.1 remark)
+///           + mu |tau| s(qd)                          (optional load-dependent Coulomb term)
 ///
 /// with s the sign kind of friction_sign() and its per-joint velocity v_j
 /// (friction_sign_velocities()): exact, smooth tanh(qd / v_s) or a dead-band that is 0
@@ -45,6 +46,14 @@ enum class FrictionSign {
 /// dynamics exactly when no joint has a Stribeck term. The Stribeck term is nonlinear in
 /// (fs, vst) and is not in the regressor: it is fitted after the linear fit, on the
 /// residual torque (mbcd.identification.friction.fit_stribeck).
+///
+/// The load-dependent term: gear friction grows with the torque the joint transmits, tau
+/// (N*m, the joint torque K i). A payload raises it on the shoulder and elbow by far more
+/// than a constant fc can follow (issue 14: fitted mu 0.04-0.15 on the UR10e). mu (>= 0, < 1,
+/// dimensionless) is fitted after the linear fit (mbcd.identification.friction.fit_load_friction).
+/// Where tau is measured (the observers: their tau input) the term uses it; inverse dynamics
+/// solves tau = x + mu |tau| s for the rest x of eq. 1, tau = x / (1 - mu s sign(x)), which is
+/// the one solution because mu |s| < 1.
 class Model {
  public:
   /// Parse a URDF file. Throws std::invalid_argument with the file name for a
@@ -110,6 +119,16 @@ class Model {
   void set_friction_stribeck(const ConstVectorRef& fs, const ConstVectorRef& vst);
   /// Remove all Stribeck terms (linear friction of eq. 1).
   void clear_friction_stribeck() noexcept;
+
+  /// True if some joint has a load-dependent friction coefficient mu != 0.
+  bool has_load_friction() const noexcept;
+  /// Load-dependent Coulomb coefficients mu per joint (dimensionless, 0 when off).
+  Vector load_friction() const;
+  /// Set mu (size n, each finite with 0 <= mu < 1). Throws std::invalid_argument naming the
+  /// joint otherwise (the model is then unchanged).
+  void set_load_friction(const ConstVectorRef& mu);
+  /// Remove the load-dependent term (mu = 0).
+  void clear_load_friction() noexcept;
 
   /// Gravity acceleration vector in the base frame, m/s^2 (default [0, 0, -9.81]).
   Eigen::Vector3d gravity() const noexcept;

@@ -22,6 +22,8 @@ struct ModelImpl {
   Vector sign_velocity;                 // per joint: v_s (smooth) or v_db (dead-band), rad/s
   Vector fs, vst;                       // Stribeck static friction N*m, velocity rad/s
   std::vector<char> stribeck;           // per joint: 1 if the Stribeck term is on
+  Vector mu;                            // load-dependent Coulomb coefficient per joint, 0 <= mu < 1 (-)
+  bool load_friction = false;           // some mu != 0
   std::vector<std::string> joint_names;
   std::vector<std::string> link_names;
   std::vector<Eigen::Vector3d> axes;    // joint axis in the joint frame (revolute)

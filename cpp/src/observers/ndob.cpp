@@ -49,7 +49,7 @@ void step_fixed(const Model& model, Data& data, const Matrix& Yd, const ConstVec
   MatN M;
   VecN h, f;
   detail::mass_matrix_nle(model, data, q, qd, M, h);
-  friction(model, qd, f);
+  friction(model, qd, tau, f);
   const VecN p = Y * qd;
   const VecN w = h + f - tau - p;
   const MatN A = M + dt * Y;
@@ -73,7 +73,7 @@ void NonlinearDisturbanceObserver::update(const ConstVectorRef& q, const ConstVe
   }
   // M (full) and h = C qd + g from one pass, plus F: h = C qd + F + g.
   detail::mass_matrix_nle(model_, data_, q, qd, M_, h_);
-  friction(model_, qd, w_);
+  friction(model_, qd, tau, w_);
   h_ += w_;
   psi_.noalias() = cfg_.y * qd;
   w_ = h_ - tau - psi_;

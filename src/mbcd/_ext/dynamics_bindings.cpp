@@ -93,6 +93,12 @@ void bind_dynamics(nb::module_& m) {
            [](mbcd::Model& self, const CVec& fs, const CVec& vst) { self.set_friction_stribeck(fs, vst); },
            "fs"_a, "vst"_a, "Per-joint Stribeck terms; fs = NaN leaves a joint linear.")
       .def("clear_friction_stribeck", &mbcd::Model::clear_friction_stribeck)
+      .def_prop_ro("has_load_friction", &mbcd::Model::has_load_friction)
+      .def_prop_ro("load_friction", &mbcd::Model::load_friction,
+                   "Load-dependent Coulomb coefficient mu per joint (dimensionless; F gains mu |tau| s(qd)).")
+      .def("set_load_friction", [](mbcd::Model& self, const CVec& mu) { self.set_load_friction(mu); }, "mu"_a,
+           "Per-joint mu, 0 <= mu < 1.")
+      .def("clear_load_friction", &mbcd::Model::clear_load_friction)
       .def_prop_rw("gravity", &mbcd::Model::gravity,
                    [](mbcd::Model& self, const Eigen::Vector3d& g) { self.set_gravity(g); }, "m/s^2, base frame")
       .def_prop_ro("position_lower", &mbcd::Model::position_lower)
@@ -167,7 +173,17 @@ void bind_dynamics(nb::module_& m) {
           return f;
         },
         "model"_a, "qd"_a,
-        "F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd/vst)^2) s(qd)], N*m (see Model).");
+        "F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd/vst)^2) s(qd)], N*m (see Model); "
+        "without the load-dependent term (friction_at_torque).");
+  m.def("friction_at_torque",
+        [](const mbcd::Model& model, const CVec& qd, const CVec& tau) {
+          check_q(model, qd, "qd");
+          check_q(model, tau, "tau");
+          Eigen::VectorXd f(model.nv());
+          mbcd::friction(model, qd, tau, f);
+          return f;
+        },
+        "model"_a, "qd"_a, "tau"_a, "F(qd) + mu |tau| s(qd), N*m, at the measured joint torque tau (N*m).");
   m.def("inverse_dynamics",
         [](const mbcd::Model& model, mbcd::Data& data, const CVec& q, const CVec& qd, const CVec& qdd) {
           check_q(model, q, "q");
@@ -277,6 +293,18 @@ void bind_dynamics(nb::module_& m) {
           });
         },
         "model"_a, "data"_a, "qd"_a);
+  m.def("friction_at_torque_batch",
+        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& qd, const RowsIn& tau) {
+          const std::size_t n = static_cast<std::size_t>(model.nv());
+          mbcd::py::same_rows(qd, tau, "qd", "tau");
+          auto T = mbcd::py::rows(tau, n, "tau");
+          Eigen::VectorXd ti(n);
+          return batch_vector(model, data, qd, [&](const Eigen::VectorXd& v, Eigen::Index k, Eigen::VectorXd& r) {
+            ti = T.row(k).transpose();
+            mbcd::friction(model, v, ti, r);
+          });
+        },
+        "model"_a, "data"_a, "qd"_a, "tau"_a);
 
   auto two_arg = [&m](const char* name, auto fn) {
     m.def(name,

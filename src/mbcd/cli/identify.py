@@ -10,6 +10,7 @@ import typer
 from . import options as opt
 from .options import (AsJson, DriveGains, FrictionSign, LogFormat, Model, Overwrite, Robot, Rows, Run, Runs,
                       SignVelocity, SplitGaps, Topic)
+from ..errors import InputError
 from .output import console, err_console, numbers, print_json
 
 
@@ -116,6 +117,20 @@ def _fixed_gains(texts: List[str], n: int):
         raise InputError(f"--fix-gain: {exc}") from None
 
 
+def _joints(text: Optional[str], n: int):
+    """0-based joints from '2,3' (1-based); InputError naming the option otherwise."""
+    if text is None:
+        return None
+    try:
+        js = [int(x) for x in text.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise InputError(f"--load-friction-joints '{text}': expected 1-based joint numbers such as 2,3") from None
+    bad = [j for j in js if not 1 <= j <= n]
+    if bad:
+        raise InputError(f"--load-friction-joints '{text}': joint(s) {bad} out of range; expected 1..{n}")
+    return [j - 1 for j in js]
+
+
 def identify(
     ctx: typer.Context,
     data: Runs,
@@ -131,6 +146,12 @@ def identify(
     friction_sign: FrictionSign = None,
     sign_velocity: SignVelocity = None,
     split_gaps: SplitGaps = False,
+    load_friction: bool = typer.Option(
+        True, "--load-friction/--no-load-friction",
+        help="also fit friction rising with the transmitted torque, mu |tau| s(qd) (on the joints whose gravity "
+             "torque reaches 3x their fc, or --load-friction-joints)"),
+    load_friction_joints: Optional[str] = typer.Option(
+        None, "--load-friction-joints", help="1-based joints for mu, e.g. 2,3 (default: by the gravity rule)"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -143,11 +164,14 @@ def identify(
                         drive_gains=opt.parse_floats(drive_gains, r.n_joints, "--drive-gains"), method=method,
                         consistency=consistency, mass_bound=mass_bound,
                         friction_sign=opt.friction_sign(friction_sign, sign_velocity), split_gaps=split_gaps,
-                        overwrite=overwrite)
+                        overwrite=overwrite, load_friction=load_friction,
+                        load_friction_joints=_joints(load_friction_joints, r.n_joints))
     if as_json:
         print_json(res.summary())
     else:
-        console.print(f"{method}: {res.fit.pi_b.size} base parameters, fit RMS against the filtered torque "
+        mu = res.model.load_friction
+        lf = "" if mu is None else f", load-dependent friction mu {numbers(mu, '.3f')}"
+        console.print(f"{method}: {res.fit.pi_b.size} base parameters{lf}, fit RMS against the filtered torque "
                       f"{numbers(res.fit.residual_rms, '.2f')} N*m (mbcd validate: against the raw current); "
                       f"wrote {out}")
 

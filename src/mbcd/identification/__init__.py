@@ -14,6 +14,7 @@ from .base_parameters import BaseParameters, compute_base_parameters
 from .covariance import hac_covariance
 from .estimation import Fit, check_excitation, lmi_min_eigenvalues, observation, ols, sdp, wls
 from .friction_sign import DEFAULT_SIGN_VELOCITY, friction_sign_setting, with_friction_sign
+from ..model.parameters import StandardParameters
 from .model import IdentifiedModel
 from .payload import PayloadFit, PayloadParameters, identify_payload
 from .processing import Segments, check_time_steps, lowpass, min_filter_samples, process, process_log, process_segments
@@ -22,11 +23,20 @@ from .validation import ValidationResult, validate
 METHODS = ("ols", "wls", "sdp")
 
 
+def mu_term(mu, tau, sign) -> np.ndarray:
+    """mu |tau| s (N, n) N*m: the load-dependent friction at the measured joint torque tau (N*m)
+    with the model's sign s (0 where mu is None)."""
+    if mu is None:
+        return np.zeros_like(tau)
+    return mu * np.abs(tau) * sign
+
+
 def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", drive_gains=None,
              friction_sign: str | None = None, friction_sign_velocity: float | None = None,
              mass_upper_factor: float | None = None, base: BaseParameters | None = None, nominal=None,
              processing: dict | None = None, covariance: str = "hac", split_gaps: bool = False,
-             meta: dict | None = None) -> tuple[IdentifiedModel, Fit]:
+             meta: dict | None = None, load_friction: bool = True,
+             load_friction_joints=None) -> tuple[IdentifiedModel, Fit]:
     """Identify ``robot``'s parameters from one or more Logs (paper section 2.1).
 
     Each log is processed (:func:`process`: zero-phase filter, central-difference qdd) and
@@ -44,7 +54,15 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     ``processing`` may set ``gap_factor`` or ``max_gap`` s) raises :class:`InputError` naming
     the row after it; with ``split_gaps=True`` each gap-free segment is processed on its own
     and the segments are stacked (recorded in ``meta['data'][i]['segments']``, segments too
-    short to filter in ``'skipped_segments'``)."""
+    short to filter in ``'skipped_segments'``).
+
+    ``load_friction=True`` also fits the load-dependent Coulomb term mu_j |tau_j| s(qd_j) (gear
+    friction rising with the transmitted torque; the Model docs, issue 14): mu from one least
+    squares fit with the base parameters (:func:`mbcd.identification.friction.fit_load_friction`),
+    then the ``method`` fit on tau - mu |tau| s. mu is fitted on ``load_friction_joints``
+    (0-based), by default on the joints whose gravity torque reaches 3x their fc
+    (:func:`~mbcd.identification.friction.load_friction_joints`); stored in the model and in
+    ``meta['load_friction']``."""
     if method not in METHODS:
         raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")
     logs = [logs] if not isinstance(logs, (list, tuple)) else list(logs)
@@ -53,6 +71,7 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     base = compute_base_parameters(r) if base is None else base
     K = None if drive_gains is None else np.asarray(drive_gains, float)
     Ws, Ts, sources, segments = [], [], [], []
+    Qd, Qs = [], []
     for log in logs:
         src = log.meta.get("source")
         if K is not None:
@@ -71,6 +90,8 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
             Wb, T = observation(r, base, pr.q, pr.qd, pr.qdd, pr.tau)
             Ws.append(Wb)
             Ts.append(T)
+            Qd.append(pr.qd)
+            Qs.append(pr.q)
         segments += segs.samples
         entry = {"source": src, "rows": log.meta.get("rows"), "samples": int(sum(segs.samples)),
                  "processing": segs.runs[0].settings}
@@ -81,12 +102,29 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     Wb, T = np.vstack(Ws), np.concatenate(Ts)
     n = r.n_joints
     kw = {"covariance": covariance, "segments": segments}
-    if method == "ols":
-        fit = ols(Wb, T, n, base, nominal, **kw)
-    elif method == "wls":
-        fit = wls(Wb, T, n, base, nominal, **kw)
-    else:
-        fit = sdp(Wb, T, n, base, nominal, consistency=consistency, mass_upper_factor=mass_upper_factor, **kw)
+
+    def linear_fit(T):
+        if method == "ols":
+            return ols(Wb, T, n, base, nominal, **kw)
+        if method == "wls":
+            return wls(Wb, T, n, base, nominal, **kw)
+        return sdp(Wb, T, n, base, nominal, consistency=consistency, mass_upper_factor=mass_upper_factor, **kw)
+
+    fit = linear_fit(T)
+    mu = None
+    if load_friction:
+        from .friction import fit_load_friction, model_sign
+        from .friction import load_friction_joints as auto_joints
+
+        tau_m = T.reshape(-1, n)
+        sgn = model_sign(r, np.vstack(Qd))
+        if load_friction_joints is None:
+            g = r.with_parameters(fit.pi_standard).gravity(np.vstack(Qs))
+            js = auto_joints(g, StandardParameters(fit.pi_standard).coulomb)
+        else:
+            js = [int(j) for j in load_friction_joints]
+        mu = fit_load_friction(Wb, T, tau_m, sgn, js)
+        fit = linear_fit(T - mu_term(mu, tau_m, sgn).reshape(-1))
     m = {"data": sources, "residual_rms": fit.residual_rms.tolist(),
          "friction_sign": {"kind": sign, "velocity": v_sign}}
     if "covariance" in fit.info:
@@ -94,12 +132,15 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     if method == "sdp":
         m["consistency"] = consistency
         m["mass_upper_factor"] = mass_upper_factor
+    if mu is not None:
+        m["load_friction"] = {"mu": mu.tolist(), "joints": [j + 1 for j in js]}
     m.update(meta or {})
     model = IdentifiedModel(robot_name=robot.name, robot_source=robot.source, standard=fit.pi_standard,
                             base=fit.pi_b, base_set=base, drive_gains=K, friction_sign=sign,
                             friction_sign_velocity=v_sign, std=fit.std,
-                            relative_std=fit.relative_std, method=method, meta=m)
+                            relative_std=fit.relative_std, method=method, meta=m, load_friction=mu)
     return model, fit
+
 
 
 __all__ = [

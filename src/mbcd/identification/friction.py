@@ -174,10 +174,12 @@ class StribeckFriction:
         return cls(**{k: d[k] for k in FIELDS}, rms=d.get("rms"))
 
 
-def fit_stribeck_joint(qd, residual, *, x0=None, v_min: float = 1e-4) -> tuple[np.ndarray, float]:
+def fit_stribeck_joint(qd, residual, *, x0=None, v_min: float = 1e-4, load=None) -> tuple[np.ndarray, float]:
     """Fit one joint's [fv fc fs vs vst fo] to ``residual`` torque (N*m) against ``qd``
     (rad/s) by nonlinear least squares (scipy ``least_squares``, trust-region reflective,
-    vs, vst >= ``v_min``, fv, fc, fs >= 0). Returns (parameters, rms N*m)."""
+    vs, vst >= ``v_min``, fv, fc, fs >= 0). ``load``: mu |tau| (N*m) of a load-dependent term that
+    stays in the model; it switches with the fitted sign tanh(qd / vs), so it is part of the
+    model function. Returns (parameters, rms N*m)."""
     from scipy.optimize import least_squares
 
     qd = np.asarray(qd, float).reshape(-1)
@@ -197,8 +199,10 @@ def fit_stribeck_joint(qd, residual, *, x0=None, v_min: float = 1e-4) -> tuple[n
     hi = [np.inf, np.inf, np.inf, vmax, vmax, np.inf]
     x0 = np.clip(np.asarray(x0, float), np.array(lo) + 1e-12, np.array(hi) - 1e-12)
 
+    extra = 0.0 if load is None else np.asarray(load, float).reshape(-1)
+
     def f(x):
-        return stribeck(qd, *x) - y
+        return stribeck(qd, *x) + extra * np.tanh(qd / x[3]) - y
 
     sol = least_squares(f, x0, bounds=(lo, hi), x_scale="jac", method="trf")
     if not sol.success:
@@ -221,10 +225,80 @@ def fit_stribeck(qd, residual, joints=None, **kw) -> StribeckFriction:
     return StribeckFriction(*P.T, rms=rms)
 
 
+def model_sign(robot, qd) -> np.ndarray:
+    """s(qd) of ``robot``'s friction sign (exact, smooth or dead-band with its per-joint
+    velocities), (N, n) or (n,) for qd rad/s: the Coulomb column of the regressor. Offline
+    helper; tests check it against the core."""
+    kind, v = robot.friction_sign, robot.friction_sign_velocities
+    if kind == "smooth":
+        return smooth_sign(qd, v)
+    if kind == "dead_band":
+        return dead_band_sign(qd, v)
+    return np.sign(np.asarray(qd, float))
+
+
+#: upper bound of a fitted load-dependent coefficient mu (the core accepts mu < 1; a gear whose
+#: friction is half its transmitted torque is already far outside any arm's range)
+LOAD_FRICTION_MAX = 0.5
+
+
+#: a joint's mu is fitted only where its gravity torque over the fit run reaches this many times
+#: its Coulomb friction fc: elsewhere the transmitted torque is mostly the friction itself (UR10e
+#: wrist: |tau| 2-6 N*m against fc 2-3 N*m), mu |tau| s then aliases the friction model and does
+#: not transfer to a load (measured: mu = 0.5-1.0 on joints 5-6, loaded RMS 1.6-2.5x worse). On
+#: the UR10e the ratio is 8.1 / 7.0 on joints 2-3 and at most 1.7 elsewhere.
+LOAD_FRICTION_GRAVITY_RATIO = 3.0
+
+
+def load_friction_joints(gravity, fc, ratio: float = LOAD_FRICTION_GRAVITY_RATIO) -> list:
+    """0-based joints whose largest |gravity torque| (``gravity`` (N, n) N*m over the fit run)
+    is at least ``ratio`` times their Coulomb friction ``fc`` (n,) N*m: where mu is fitted."""
+    gmax = np.abs(np.atleast_2d(np.asarray(gravity, float))).max(axis=0)
+    fc = np.abs(np.asarray(fc, float))
+    return [int(j) for j in np.flatnonzero(gmax >= ratio * np.maximum(fc, 1e-12))]
+
+
+def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION_MAX) -> np.ndarray:
+    """Per-joint load-dependent Coulomb coefficient mu (n,) (Model docs: F gains mu |tau| s(qd)).
+
+    One least-squares fit of eq. 5 with the observation matrix ``Wb`` (N*n, r) and torque ``T``
+    (N*n,) N*m augmented by one column per joint of ``joints`` (0-based): |tau_j| s_j in joint
+    j's rows, ``tau`` (N, n) the measured joint torque N*m and ``sign`` (N, n) the model's
+    s(qd) (:func:`model_sign`). All base parameters are refitted with it (a constant fc has
+    already absorbed mu |tau| at the run's mean load, so mu is what the variation of |tau|
+    explains), with 0 <= mu_j <= ``mu_max``. Only mu is returned (others 0); the caller's
+    linear fit (OLS, WLS or SDP) then runs on tau - mu |tau| s. Raises FitError when a
+    column is all zero (a joint that never moves)."""
+    from scipy.optimize import lsq_linear
+
+    Wb, T = np.asarray(Wb, float), np.asarray(T, float).reshape(-1)
+    tau, sign = np.atleast_2d(np.asarray(tau, float)), np.atleast_2d(np.asarray(sign, float))
+    n = tau.shape[1]
+    mu = np.zeros(n)
+    joints = list(joints)
+    if not joints:
+        return mu
+    M = np.zeros((T.size, len(joints)))
+    for c, j in enumerate(joints):
+        M[j::n, c] = np.abs(tau[:, j]) * sign[:, j]
+    A = np.hstack([Wb, M])
+    scale = np.linalg.norm(A, axis=0)
+    if np.any(scale[Wb.shape[1]:] == 0):
+        bad = [joints[c] + 1 for c in np.flatnonzero(scale[Wb.shape[1]:] == 0)]
+        raise FitError(f"load-dependent friction: joint(s) {bad} never move in the fit data (s(qd) = 0); "
+                       "expected motion of every joint whose mu is fitted")
+    scale[scale == 0] = 1.0
+    lo = np.r_[np.full(Wb.shape[1], -np.inf), np.zeros(len(joints))]
+    hi = np.r_[np.full(Wb.shape[1], np.inf), mu_max * scale[Wb.shape[1]:]]
+    sol = lsq_linear(A / scale, T, bounds=(lo, hi), lsmr_tol="auto")
+    mu[joints] = sol.x[Wb.shape[1]:] / scale[Wb.shape[1]:]
+    return mu
+
+
 def rigid_residual(robot, q, qd, qdd, tau) -> np.ndarray:
     """tau - (inverse dynamics - friction) of ``robot`` (N*m, (N, n)): the torque left for the
     friction model once the rigid-body and rotor part of eq. 1 is removed."""
-    return np.asarray(tau, float) - (robot.inverse_dynamics(q, qd, qdd) - robot.friction(qd))
+    return np.asarray(tau, float) - robot.rigid_body_torque(q, qd, qdd)
 
 
 def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
@@ -233,7 +307,8 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
     :class:`mbcd.identification.IdentifiedModel`). ``logs``: {0-based joint: Log}; the torque is
     ``drive_gains * current`` (or the log's tau when the model has no gains), filtered as in
     identification (:func:`mbcd.identification.process`, keywords ``processing``). Joints not
-    in ``logs`` are left unfitted (rms NaN)."""
+    in ``logs`` are left unfitted (rms NaN). A load-dependent term mu |tau| s of the model
+    stays and is removed from the residual first (at the measured torque)."""
     from .processing import process
     from .validation import measured_torque
 
@@ -248,8 +323,11 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
         pr = process(log.t, log.q, log.qd, measured_torque(model, log), file=src,
                      first_row=log.first_row, **processing)
         res = rigid_residual(r, pr.q, pr.qd, pr.qdd, pr.tau)
+        # the Stribeck term replaces the linear one; a load-dependent term stays (at the
+        # measured torque, as the observers evaluate it, with the Stribeck fit's sign)
+        load = None if r.load_friction is None else r.load_friction[j] * np.abs(pr.tau[:, j])
         try:
-            P[j], rms[j] = fit_stribeck_joint(pr.qd[:, j], res[:, j])
+            P[j], rms[j] = fit_stribeck_joint(pr.qd[:, j], res[:, j], load=load)
         except FitError as exc:
             raise FitError(f"{src}: joint {j + 1}: {exc}") from exc
     return StribeckFriction(*P.T, rms=rms)

@@ -38,6 +38,9 @@ class IdentifiedModel:
       (:class:`mbcd.identification.friction.StribeckFriction`) fitted after the linear fit;
       :meth:`robot` applies it on the joints it fits (so inverse dynamics and every observer use
       it) and :meth:`friction_torque` evaluates that Robot's friction;
+    - ``load_friction``: optional (n,) load-dependent Coulomb coefficients mu (dimensionless;
+      friction gains mu |tau| s(qd), tau the joint torque; :func:`mbcd.identification.friction.
+      fit_load_friction`), applied by :meth:`robot` and part of :meth:`arm_parameters_hash`;
     - ``payload``: optional :class:`mbcd.identification.payload.PayloadParameters` (issue 14)
       on the last link: :meth:`robot` adds its block to the last link's parameters
       (:attr:`loaded_standard`), while ``standard`` and :meth:`arm_parameters_hash` stay the
@@ -57,9 +60,16 @@ class IdentifiedModel:
     nonlinear_friction: object = None
     friction_sign: str | None = None
     payload: object = None
+    load_friction: np.ndarray | None = None
 
     def __post_init__(self):
         self.standard = np.asarray(self.standard, float).reshape(-1)
+        if self.load_friction is not None:
+            mu = np.asarray(self.load_friction, float).reshape(-1)
+            if mu.size != self.standard.size // 14 or not np.all(np.isfinite(mu)) or np.any(mu < 0) or np.any(mu >= 1):
+                raise InputError(f"load_friction is {mu.tolist()}; expected {self.standard.size // 14} "
+                                 "coefficients, each 0 <= mu < 1")
+            self.load_friction = mu
         self.base = np.asarray(self.base, float).reshape(-1)
         for k in ("drive_gains", "std", "relative_std"):
             v = getattr(self, k)
@@ -121,6 +131,10 @@ class IdentifiedModel:
         r.set_friction_sign(self.friction_sign, self.friction_sign_velocity)
         if self.nonlinear_friction is not None:
             self.nonlinear_friction.apply(r)
+        if self.load_friction is not None:
+            r.set_load_friction(self.load_friction)
+        else:
+            r.clear_load_friction()
         return r
 
     # ------------------------------------------------------------------ payload
@@ -138,16 +152,20 @@ class IdentifiedModel:
 
     def arm_parameters_hash(self) -> str:
         """:func:`mbcd.detection.parameters_hash` of the arm's ``standard`` vector, without the
-        payload: the identity thresholds fitted with the unloaded model carry."""
+        payload: the identity thresholds fitted with the unloaded model carry. The load-dependent
+        friction mu, when present, is part of it (it changes every estimate in motion)."""
         from ..detection.thresholds import parameters_hash
 
-        return parameters_hash(self.standard)
+        return parameters_hash(self._with_mu(self.standard))
+
+    def _with_mu(self, v) -> np.ndarray:
+        return v if self.load_friction is None else np.r_[v, self.load_friction]
 
     def loaded_parameters_hash(self) -> str:
         """The same hash of :attr:`loaded_standard` (equal to the arm's without a payload)."""
         from ..detection.thresholds import parameters_hash
 
-        return parameters_hash(self.loaded_standard)
+        return parameters_hash(self._with_mu(self.loaded_standard))
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict:
@@ -165,6 +183,7 @@ class IdentifiedModel:
                 "base_set": self.base_set.to_dict(), "meta": self.meta,
                 "nonlinear_friction": None if self.nonlinear_friction is None
                 else self.nonlinear_friction.to_dict(),
+                **({} if self.load_friction is None else {"load_friction": arr(self.load_friction)}),
                 **({} if self.payload is None else {"payload": self.payload.to_dict()})}
 
     @classmethod
@@ -187,7 +206,7 @@ class IdentifiedModel:
                    std=d.get("std"),
                    relative_std=None if rs is None else [np.inf if x is None else x for x in rs],
                    method=d.get("method", ""), meta=d.get("meta", {}), nonlinear_friction=nf,
-                   friction_sign=d.get("friction_sign"), payload=pl)
+                   friction_sign=d.get("friction_sign"), payload=pl, load_friction=d.get("load_friction"))
 
     def to_json(self, path=None, overwrite: bool = False) -> str:
         """JSON text; also written atomically to ``path`` when given (:func:`mbcd._json.save`)."""

@@ -127,7 +127,7 @@ class PayloadSystem:
     """The linear system of the payload fit: ``Y`` (rows, 10) payload columns and ``y`` (rows,)
     measured minus arm torque (N*m), sample-major over ``joints`` (rows k*nj..k*nj+nj-1 are
     sample k), ``segments`` (samples per log), ``tau_arm`` / ``tau_meas`` (rows,) the arm
-    model's and the measured torque, ``sign`` (rows,) the model's Coulomb sign s(qd),
+    model's (with load-dependent friction: at the measured torque) and the measured torque, ``sign`` (rows,) the model's Coulomb sign s(qd),
     ``velocity`` (rows,) qd of the row's joint (rad/s) and ``sources`` (per-log provenance)."""
 
     Y: np.ndarray
@@ -175,12 +175,20 @@ def payload_system(model, logs, *, static: bool = False, rows=None, joints=None,
         N = pr.q.shape[0]
         Yf = arm.regressor(pr.q, qd, qdd).reshape(N, n, -1)
         Y = Yf[:, :, o:o + 10][:, joints]
-        tau_arm = arm.inverse_dynamics(pr.q, qd, qdd)[:, joints]
-        Ys.append(Y.reshape(-1, 10))
-        ta.append(tau_arm.reshape(-1))
-        tm.append(pr.tau[:, joints].reshape(-1))
         fc = INDEX["fc"] + PARAMETERS_PER_JOINT * np.arange(n)  # row j, column fc_j: s(qd_j)
-        sg.append(Yf[:, np.arange(n), fc][:, joints].reshape(-1))
+        sign = Yf[:, np.arange(n), fc]
+        if arm.load_friction is None:
+            tau_arm = arm.inverse_dynamics(pr.q, qd, qdd)
+        else:
+            # The load-dependent term at the measured torque, as the observers evaluate it: the
+            # payload then adds to the rest x of eq. 1, and the loaded model's inverse dynamics
+            # (x + Y_6 phi) / (1 - mu s sign) reproduces the fit.
+            tau_arm = (arm.rigid_body_torque(pr.q, qd, qdd) + arm.friction(qd)
+                       + arm.load_friction * np.abs(pr.tau) * sign)
+        Ys.append(Y.reshape(-1, 10))
+        ta.append(tau_arm[:, joints].reshape(-1))
+        tm.append(pr.tau[:, joints].reshape(-1))
+        sg.append(sign[:, joints].reshape(-1))
         vel.append(pr.qd[:, joints].reshape(-1))
         seg.append(N)
         src.append({"source": s, "rows": log.meta.get("rows"), "samples": N, "processing": pr.settings})

@@ -241,6 +241,28 @@ class Robot:
         self._model.clear_friction_stribeck()
 
     @property
+    def load_friction(self) -> np.ndarray | None:
+        """(n,) load-dependent Coulomb coefficients mu (dimensionless): F gains mu |tau| s(qd),
+        tau the joint torque (N*m), or None when every mu is 0 (see :meth:`friction_at_torque`)."""
+        if not self._model.has_load_friction:
+            return None
+        return np.asarray(self._model.load_friction)
+
+    def set_load_friction(self, mu) -> None:
+        """Per-joint ``mu`` (n,), each 0 <= mu < 1 (fitted after the linear fit,
+        :func:`mbcd.identification.friction.fit_load_friction`). Raises ModelError."""
+        mu = np.asarray(mu, float)
+        mu = np.full(self.n_joints, float(mu)) if mu.ndim == 0 else mu.reshape(-1)
+        try:
+            self._model.set_load_friction(mu)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from exc
+
+    def clear_load_friction(self) -> None:
+        """No load-dependent friction (mu = 0)."""
+        self._model.clear_load_friction()
+
+    @property
     def gravity_vector(self) -> np.ndarray:
         """m/s^2 in the base frame."""
         return np.asarray(self._model.gravity)
@@ -293,19 +315,37 @@ class Robot:
     def friction(self, qd) -> np.ndarray:
         """F(qd) = fv qd + fc s(qd) + fo [+ (fs - fc) exp(-(qd / vst)^2) s(qd) on joints with a
         Stribeck term], N*m for qd rad/s (eq. 1; s: :attr:`friction_sign`). The C++ core's one
-        friction model, the same that inverse dynamics and every observer use."""
+        friction model, the same that inverse dynamics and every observer use, without the
+        load-dependent term mu |tau| s(qd) (:meth:`friction_at_torque`)."""
         qd, batch = _as_rows(qd, self.n, "qd")
         if batch:
             return _core.friction_batch(self._model, self._data, qd)
         return _core.friction(self._model, qd)
 
+    def friction_at_torque(self, qd, tau) -> np.ndarray:
+        """The whole friction F(qd) + mu |tau| s(qd), N*m, at the joint torque ``tau`` (N*m, e.g.
+        the measured K i; qd rad/s): what the observers subtract. Equal to :meth:`friction` when
+        the model has no load-dependent friction."""
+        qd, batch = _as_rows(qd, self.n, "qd")
+        tau, _ = _as_rows(tau, self.n, "tau")
+        if batch:
+            return _core.friction_at_torque_batch(self._model, self._data, qd, tau)
+        return _core.friction_at_torque(self._model, qd, tau)
+
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """tau = M qdd + C qd + F(qd) + g, N*m (eq. 1, tau_ext = 0)."""
+        """tau = M qdd + C qd + F(qd) + g, N*m (eq. 1, tau_ext = 0); with load-dependent
+        friction the tau that solves tau = x + mu |tau| s(qd) (see :meth:`friction_at_torque`)."""
         q, b = _as_rows(q, self.n, "q")
         qd, _ = _as_rows(qd, self.n, "qd")
         qdd, _ = _as_rows(qdd, self.n, "qdd")
         f = _core.inverse_dynamics_batch if b else _core.inverse_dynamics
         return f(self._model, self._data, q, qd, qdd)
+
+    def rigid_body_torque(self, q, qd, qdd) -> np.ndarray:
+        """M qdd + C qd + g with rotor inertia, without any friction, N*m: inverse dynamics tau
+        minus the whole friction at that tau (exact with load-dependent friction too)."""
+        tau = self.inverse_dynamics(q, qd, qdd)
+        return tau - self.friction_at_torque(qd, tau)
 
     def regressor(self, q, qd, qdd) -> np.ndarray:
         """Y(q, qd, qdd) (n, 14n) with Y pi = inverse_dynamics (eq. 2); for (N, n) inputs the

@@ -43,7 +43,9 @@ def _introduction(rep, data) -> None:
     im = m.model
     rep.paragraph(f"Model {m.path} ({im.robot_name}, {im.method or 'method not recorded'}, {im.base.size} base "
                   f"parameters, Coulomb sign {im.friction_sign} v = {im.friction_sign_velocity:g} rad/s"
-                  + ("" if im.nonlinear_friction is None else ", Stribeck friction") + ")"
+                  + ("" if im.nonlinear_friction is None else ", Stribeck friction")
+                  + ("" if im.load_friction is None else ", load-dependent friction mu "
+                     + " ".join(f"{x:.3f}" for x in im.load_friction)) + ")"
                   + (f", compared with {', '.join(str(c.path) for c in data.models[1:])}" if len(data.models) > 1
                      else "") + f". Runs: {', '.join(r.data for r in data.runs)} (FILE@A:B: data rows A to B, "
                   "1-based, inclusive)."

@@ -296,10 +296,10 @@ def estimates(channels: Sequence[Channel], log) -> list[np.ndarray]:
 
 
 def model_path_identity(im, path) -> dict:
-    """The model identity stored with thresholds: robot, parameter hash, resolved path."""
-    from ..detection import model_identity
-
-    return {**model_identity(im.robot_name, im.standard), "path": str(Path(path).resolve())}
+    """The model identity stored with thresholds: robot, the arm's parameter hash
+    (:meth:`IdentifiedModel.arm_parameters_hash`: eq. 3 vector and load-dependent friction,
+    without a payload), resolved path."""
+    return {"robot": str(im.robot_name), "parameters_hash": im.arm_parameters_hash(), "path": str(Path(path).resolve())}
 
 
 def signals(channels: Sequence[Channel], log) -> list[np.ndarray]:

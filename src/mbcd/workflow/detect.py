@@ -44,10 +44,14 @@ def arm_difference(thr, im) -> Optional[str]:
     a, b = np.asarray(ref.standard, float), np.asarray(im.standard, float)
     if a.size != b.size:
         return f"{a.size // PARAMETERS_PER_JOINT} joints in {Path(path).name}, {b.size // PARAMETERS_PER_JOINT} here"
+    mu_a, mu_b = (np.zeros(a.size // PARAMETERS_PER_JOINT) if m.load_friction is None else m.load_friction
+                  for m in (ref, im))
+    mu = (f"load-dependent friction mu [{', '.join(f'{x:.4g}' for x in mu_b)}] vs "
+          f"[{', '.join(f'{x:.4g}' for x in mu_a)}]") if np.any(mu_a != mu_b) else None
     names = ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "hx", "hy", "hz", "m", "J", "fv", "fc", "fo")
     d = (a != b).reshape(-1, PARAMETERS_PER_JOINT)
     if not d.any():
-        return None
+        return None if mu is None else f"arm differs from {Path(path).name}'s: {mu}"
     A, B = a.reshape(d.shape), b.reshape(d.shape)
     parts = []
     for j in np.flatnonzero(d.any(axis=1)):
@@ -55,7 +59,7 @@ def arm_difference(thr, im) -> Optional[str]:
         k = ks[np.argmax(np.abs(A[j, ks] - B[j, ks]))]
         more = f" (and {ks.size - 1} more of its parameters)" if ks.size > 1 else ""
         parts.append(f"joint {j + 1} {names[k]} {B[j, k]:.4g} vs {A[j, k]:.4g}{more}")
-    return f"arm parameters differ from {Path(path).name}'s: " + "; ".join(parts)
+    return f"arm parameters differ from {Path(path).name}'s: " + "; ".join(parts + ([mu] if mu else []))
 
 
 def check_observer(thr, im, observer: Optional[str], tuning: dict, thresholds: Path) -> None:

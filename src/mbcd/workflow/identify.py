@@ -136,6 +136,7 @@ class IdentifyOutcome:
         return {"method": self.method, "status": self.fit.status, "n_base": int(self.fit.pi_b.size),
                 "friction_sign": self.model.friction_sign,
                 "friction_sign_velocity": self.model.friction_sign_velocity,
+                "load_friction": None if self.model.load_friction is None else self.model.load_friction.tolist(),
                 "residual_rms": self.fit.residual_rms.tolist(), "out": str(self.out)}
 
 
@@ -143,9 +144,11 @@ def identify_runs(robot, data: Sequence[str], *, out: Path, format: Optional[str
                   rows: Optional[str] = None, topic: Optional[str] = None, drive_gains=None, method: str = "sdp",
                   consistency: str = "full", mass_bound: Optional[float] = None,
                   friction_sign: tuple = (None, None), split_gaps: bool = False,
-                  overwrite: bool = False) -> IdentifyOutcome:
+                  overwrite: bool = False, load_friction: bool = True,
+                  load_friction_joints=None) -> IdentifyOutcome:
     """Identify ``robot``'s dynamic parameters from the runs ``data`` (FILE or FILE@A:B each;
-    :func:`mbcd.identification.identify`) and write the model JSON to ``out``."""
+    :func:`mbcd.identification.identify`, with its load-dependent friction options; joints
+    0-based) and write the model JSON to ``out``."""
     from ..identification import identify
     from ..io.atomic import check_writable
 
@@ -155,7 +158,8 @@ def identify_runs(robot, data: Sequence[str], *, out: Path, format: Optional[str
     logs = [read_run(d, format, rows, joint_names=robot.joint_names, topic=topic) for d in data]
     model, fit = identify(robot, logs, method=method, consistency=consistency, drive_gains=drive_gains,
                           friction_sign=friction_sign[0], friction_sign_velocity=friction_sign[1],
-                          mass_upper_factor=mass_bound, split_gaps=split_gaps)
+                          mass_upper_factor=mass_bound, split_gaps=split_gaps, load_friction=load_friction,
+                          load_friction_joints=load_friction_joints)
     model.to_json(out, overwrite=overwrite)
     return IdentifyOutcome(model, fit, method, Path(out))
 

@@ -76,7 +76,7 @@ class Observer {
   virtual void reset_state() noexcept {}
 
   /// Per-step terms of the momentum dynamics, eq. 26: p = M qd (N*m*s) and the input
-  /// u = tau + C^T qd - g - F(qd) (N*m), shared by the momentum, sliding-mode, Kalman and
+  /// u = tau + C^T qd - g - F(qd, tau) (N*m; F with the load-dependent term at the measured tau), shared by the momentum, sliding-mode, Kalman and
   /// filtered-dynamics observers. p, C^T qd and g come from one fused pass when C^T qd is
   /// analytic (mbcd::momentum_terms), from three calls with the eq. 37 variant.
   struct MomentumInput {
@@ -93,7 +93,7 @@ class Observer {
     } else {
       momentum_terms(model_, data_, q, qd, in.p, in.ctqd, in.g);
     }
-    friction(model_, qd, in.f);
+    friction(model_, qd, tau, in.f);
     in.u = tau + in.ctqd - in.g - in.f;
   }
   void set_coriolis(CoriolisMethod m, double fd_step) noexcept {
