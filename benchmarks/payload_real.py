@@ -4,7 +4,9 @@
 
 The 2.805 kg payload runs ``ur-20_02_19_15harm50secLoad.csv`` (rows 260-5136) and
 ``ur-20_02_19_14harm50secLoad.csv`` (rows 200-5040), the arm model identified by SDP from
-``ur-20_02_10-30sec_12harm.csv`` rows 635-3467, with two sets of drive gains: the paper's
+``ur-20_02_10-30sec_12harm.csv`` rows 635-3467 (the default: with the load-dependent friction
+mu |tau| s that :func:`mbcd.identification.identify` fits on joints 2-3, issue 14), with two
+sets of drive gains: the paper's
 Table 2 and the project's structured TLS gains from the 14harm pair (eq. 10, K1 fixed at 10,
 ``ur-20_02_19_14harm50sec.csv`` rows 195-4966 / ``...Load.csv`` rows 308-5071; note these
 use the known 2.805 kg, so only the 15harm run is an independent check of them). Reported:
@@ -21,7 +23,8 @@ use the known 2.805 kg, so only the 15harm run is an independent check of them).
 4. non-circular gains: eq. 10 gains also from the 15harm pair (15harm50sec rows 267-5060,
    15harm50secLoad rows 361-5153, the 14harm pair's rule), and each run's mass with the other
    pair's gains;
-5. load-dependent friction (Table 2 gains): each loaded run's validation RMS against its own
+5. extra friction changes on top of the arm model's own mu (Table 2 gains; the study that led
+   to mu in the model): each loaded run's validation RMS against its own
    unloaded twin with the payload alone, with a Coulomb term mu_j |tau_rb,j| s(qd_j) rising with
    the transmitted torque (the change with the load: mu_j (|tau_rb loaded| - |tau_rb arm|) s),
    and with constant friction changes, each fitted on the run itself and on the other run;

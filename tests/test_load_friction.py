@@ -232,3 +232,27 @@ def test_real_ur10e_mu_transfers_to_the_loaded_run():
     assert out[True][1] <= 1.15, out
     assert out[False][1] > 1.15, out  # the rigid payload alone does not reach it
     assert np.all(out[True][0][1:3] < out[False][0][1:3] - 0.2), out
+
+
+def test_real_ur10e_heldout_runs_beat_the_papers_parameters(tmp_path):
+    """Issue 11's identification target on held-out shared runs that move (the point-to-point run
+    it names is not in ../shared): the default model (SDP, Table 2 gains, mu on joints 2-3) of
+    30sec_12harm rows 635-3467 against the paper's own parameters (mbcd import-params): mean RMS
+    <= 0.9x theirs and no joint worse by more than 0.1 N*m (measured 0.86 / 0.79 / 0.85 / 0.33x,
+    worst excess -0.01 / -0.05 / -0.04 / -0.49 N*m; without mu 0.96x on 50sec_12harm)."""
+    if not SHARED.is_dir():
+        pytest.skip(f"real UR10e logs not found at {SHARED}")
+    from mbcd.io import read_ur31
+    from mbcd.workflow.import_params import import_parameters
+
+    paper = import_parameters(ur10e(), SHARED.parent / "UR10E_parameters.txt", "paper-ur10e",
+                              out=tmp_path / "paper.json").model
+    model, _ = identify(ur10e(), read_ur31(SHARED / "ur-20_02_10-30sec_12harm.csv", rows="635:3467"),
+                        method="sdp", drive_gains=K)
+    runs = [(SHARED / "ur-20_02_12-50sec_12harm.csv", "355:5090"), (SHARED / "ur-20_02_12-40sec_12harm.csv", "500:4460"),
+            (SHARED / "ur-19_12_23_free.csv", None), (SHARED.parent / "jointwise_motion" / "ur-20_01_22-joint_5.csv", None)]
+    for f, rows in runs:
+        log = read_ur31(f, rows=rows)
+        ours, theirs = validate(model, log, split_gaps=True).rms, validate(paper, log, split_gaps=True).rms
+        assert ours.mean() <= 0.9 * theirs.mean(), (f.name, ours, theirs)
+        assert np.all(ours <= theirs + 0.1), (f.name, ours, theirs)
