@@ -234,18 +234,19 @@ def test_virtual_ur10e_payload_target():
     assert "mass" in fit.determined and {"com_x", "com_y", "com_z"} <= set(fit.determined)
     est, truth = fit.inertia[np.triu_indices(3)], I[np.triu_indices(3)]
     names = ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
-    # on these seeds no entry is determined (diagonal std 13-16 %, errors -24..-28 %, about 2 std):
-    # the target then holds for no entry, which the benchmark reports rather than this test hides
+    # on these seeds no entry is determined (diagonal std 15-40 %): the target then holds for no
+    # entry, which the benchmark reports rather than this test hides
     det = [k for k, nm in enumerate(names) if nm in fit.determined]
     for k in det:
         assert abs(est[k] - truth[k]) <= 0.2 * abs(truth[k]), (names[k], est[k], truth[k], fit.std["inertia"][k])
     # what the test can always check: the reported std of the principal moments covers their
-    # error within 3 std (measured here: -2.5, -2.4, -2.3 std, one-sided: a bias the std
-    # does not model, README "Payload identification"), so an undetermined entry is flagged
-    # for the right reason
+    # error within 3 std, and they are within 20 % (measured 0.0 / -5 / +11 %, 0.0 / -0.3 / +0.3
+    # std). Before the rows around velocity reversals were left out (identify_payload's
+    # min_speed) they were -34 / -31 / -84 %, -2.6 / -2.8 / -2.0 std: a bias the std did not model
     std = np.asarray(fit.std["inertia"], float)
     for k in (0, 3, 5):
         assert abs(est[k] - truth[k]) <= 3.0 * std[k], (names[k], est[k], truth[k], std[k])
+        assert abs(est[k] - truth[k]) <= 0.2 * abs(truth[k]), (names[k], est[k], truth[k], std[k])
 
 
 # ----------------------------------------------------------------------------- real UR10e
@@ -281,3 +282,24 @@ def test_real_ur10e_two_loaded_runs_agree():
         arm, _ = identify(r, f30, method="sdp", drive_gains=K)
         m[run] = identify_payload(arm, read_ur31(SHARED / loaded[run][0], rows=loaded[run][1]))[1].mass
     assert abs(m["14"] - m["15"]) / np.mean(list(m.values())) < 0.03, m
+
+
+def test_rows_around_reversals_are_left_out(arm):
+    """min_speed: the rows of joint j with |qd_j| below it get weight 0. Exact loaded data whose
+    torque is corrupted only where a joint is slow (as the filtered qdd is at a Coulomb switch):
+    with the default min_speed the 10 parameters come back, with min_speed=None they do not."""
+    t, q, qd, qdd = _swing()
+    im = arm.with_payload(TRUTH)
+    tau = im.robot().inverse_dynamics(q, qd, qdd)
+    slow = np.abs(qd) < 0.08
+    assert 0.02 < slow.mean() < 0.5
+    tau = tau + np.where(slow, 3.0 * np.sign(qd), 0.0)
+    log = Log(t=t, q=q, qd=qd, current=tau / K, meta={"source": "synthetic"})
+    _, good = identify_payload(arm, log, processing={"cutoff": 20.0})
+    _, bad = identify_payload(arm, log, processing={"cutoff": 20.0}, min_speed=None)
+    assert good.mass == pytest.approx(MASS, rel=5e-3) and np.allclose(good.com, COM, atol=1e-3)
+    assert abs(bad.mass - MASS) > 5 * abs(good.mass - MASS)
+    with pytest.raises(Exception, match="min_speed"):
+        identify_payload(arm, log, min_speed=-1.0)
+    with pytest.raises(Exception, match="faster than min_speed"):
+        identify_payload(arm, log, min_speed=100.0)

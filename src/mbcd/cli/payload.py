@@ -28,6 +28,9 @@ def payload(
     reference: Optional[List[str]] = typer.Option(
         None, "--reference", metavar="RUN", help="tare: an unloaded run of the same motion (FILE or FILE@A:B; "
         "repeat for several); the arm model's error along the payload's columns is fitted on it and removed"),
+    min_speed: float = typer.Option(
+        0.1, "--min-speed", metavar="RAD_S", help="leave out the rows of a joint slower than this (around its "
+        "velocity reversals, where the filtered acceleration is wrong); 0: every row"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -37,7 +40,7 @@ def payload(
 
     res = identify_payload_runs(model, opt.runs(ctx, data), out=out, format=format, rows=rows, topic=topic,
                                 mass=mass, static=static, friction=friction, weights=weights, reference=reference,
-                                overwrite=overwrite)
+                                min_speed=min_speed, overwrite=overwrite)
     if as_json:
         print_json(res.summary())
         return

@@ -69,7 +69,7 @@ from .covariance import COVARIANCES, _long_run_sum, _prewhiten, andrews_bandwidt
 from .estimation import CLARABEL_RETRY, reduce_least_squares
 # the parameters and the regression system (re-exported: the public names stay importable from here)
 from .payload_system import (KIND, PARAMETER_NAMES, STATIC_COLUMNS, PayloadParameters,  # noqa: F401
-                             PayloadSystem, _physical_vector, block_to_physical, payload_system)
+                             REVERSAL_SPEED, PayloadSystem, _physical_vector, block_to_physical, payload_system)
 
 #: the reported quantities (mass kg, com m, inertia about the com kg*m^2)
 REPORTED_NAMES = ("mass", "com_x", "com_y", "com_z", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
@@ -230,10 +230,14 @@ def _design(sysm: PayloadSystem, *, mass, static, friction, weights) -> _Design:
     if A.shape[0] <= A.shape[1]:
         raise InputError(f"{A.shape[0]} rows for {A.shape[1]} payload parameters; expected a longer run")
     w = np.ones(nj)
+    keep = np.ones(A.shape[0], bool) if sysm.keep is None else sysm.keep
     if weights == "joint":
-        x0 = np.linalg.lstsq(A, y0, rcond=None)[0]
-        w = 1.0 / np.maximum(np.sqrt(np.mean((y0 - A @ x0).reshape(-1, nj) ** 2, axis=0)), 1e-9)
-    wr = np.tile(w, A.shape[0] // nj)
+        x0 = np.linalg.lstsq(A[keep], y0[keep], rcond=None)[0]
+        e2 = np.where(keep, y0 - A @ x0, 0.0).reshape(-1, nj) ** 2
+        w = 1.0 / np.maximum(np.sqrt(e2.sum(axis=0) / np.maximum(keep.reshape(-1, nj).sum(axis=0), 1)), 1e-9)
+    # rows left out (PayloadSystem.keep) get weight 0: the sample-major row layout, which the
+    # HAC covariance relies on, stays
+    wr = np.tile(w, A.shape[0] // nj) * keep
     Aw = A * wr[:, None]
     s = np.linalg.norm(Aw, axis=0)
     weak = s <= 1e-12 * max(s.max(), 1e-300)
@@ -358,12 +362,12 @@ def _influence(d: _Design) -> np.ndarray:
 
 
 def _reference(model, reference, *, static, rows, joints, processing, robot, friction, weights,
-               covariance) -> _Reference:
+               covariance, min_speed=None) -> _Reference:
     """Least squares (joint-weighted like the fit, no LMI: an arm model's error is not a body)
     of all 10 last-link columns (static: h and m) and the friction columns on the unloaded
     ``reference`` runs; their covariance as the fit's (:func:`_covariance`)."""
     sysr = payload_system(model, reference, static=static, rows=rows, joints=joints, processing=processing,
-                          robot=robot)
+                          robot=robot, min_speed=min_speed)
     d = _design(sysr, mass=None, static=static, friction=friction, weights=weights)
     G = _influence(d)
     x = G @ d.yw
@@ -421,7 +425,8 @@ def identify_payload(model, logs, *, mass: float | None = None, static: bool = F
                      joints=None, weights: str | None = "joint", processing: dict | None = None,
                      covariance: str = "hac", robot=None, lmi_margin: float = 1e-9,
                      inertia_weight: float = 1e-6, solver: str = "CLARABEL", friction: bool = False,
-                     reference=None, reference_rows=None, meta: dict | None = None):
+                     reference=None, reference_rows=None, meta: dict | None = None,
+                     min_speed=REVERSAL_SPEED):
     """Identify the payload on the last link with the arm ``model`` (an :class:`IdentifiedModel`
     with drive gains or logs with torque) held fixed; returns ``(loaded model, PayloadFit)``.
 
@@ -438,18 +443,21 @@ def identify_payload(model, logs, *, mass: float | None = None, static: bool = F
     error along the fitted columns is fitted on them (least squares) and removed from the loaded
     runs' residual first, so errors of the arm model's last-link parameters (which add to the
     payload's one to one) and of its friction cancel; the reference's noise is added to the
-    covariance (module docstring). The loaded model is the
+    covariance (module docstring). ``min_speed`` (rad/s, default :data:`REVERSAL_SPEED`; None:
+    every row): rows of joint j with filtered |qd_j| below it, the samples around its velocity
+    reversals, get weight 0 (:func:`payload_system`). The loaded model is the
     arm model with :attr:`IdentifiedModel.payload` set (any payload the model had is replaced;
     its ``standard`` and :meth:`IdentifiedModel.arm_parameters_hash` stay the arm's). Module
     docstring: parametrisation, constraints, what "determined" means."""
     _check_options(covariance, weights, mass)
-    sysm = payload_system(model, logs, static=static, rows=rows, joints=joints, processing=processing, robot=robot)
+    sysm = payload_system(model, logs, static=static, rows=rows, joints=joints, processing=processing, robot=robot,
+                          min_speed=min_speed)
     nj = sysm.joints.size
     y_arm = sysm.y
     ref = None
     if reference is not None:
         ref = _reference(model, reference, static=static, rows=reference_rows, joints=joints, processing=processing,
-                         robot=robot, friction=friction, weights=weights, covariance=covariance)
+                         robot=robot, friction=friction, weights=weights, covariance=covariance, min_speed=min_speed)
         sysm = _correct(sysm, ref, 3 * nj if (friction and not static) else 0)
     d = _design(sysm, mass=mass, static=static, friction=friction, weights=weights)
     sv, rank, combos = _identifiability(d, sysm.joints)

@@ -128,7 +128,8 @@ class PayloadSystem:
     measured minus arm torque (N*m), sample-major over ``joints`` (rows k*nj..k*nj+nj-1 are
     sample k), ``segments`` (samples per log), ``tau_arm`` / ``tau_meas`` (rows,) the arm
     model's (with load-dependent friction: at the measured torque) and the measured torque, ``sign`` (rows,) the model's Coulomb sign s(qd),
-    ``velocity`` (rows,) qd of the row's joint (rad/s) and ``sources`` (per-log provenance)."""
+    ``velocity`` (rows,) qd of the row's joint (rad/s), ``sources`` (per-log provenance) and
+    ``keep`` (rows,) bool: the rows the fit uses (the others get weight 0; None: all)."""
 
     Y: np.ndarray
     y: np.ndarray
@@ -139,6 +140,7 @@ class PayloadSystem:
     sign: np.ndarray
     velocity: np.ndarray
     sources: list
+    keep: np.ndarray | None = None
 
 
 def _logs_and_rows(logs, rows):
@@ -156,13 +158,27 @@ def _logs_and_rows(logs, rows):
     return [lg if rr is None else lg.slice_rows(*rr) for lg, rr in zip(logs, per)]
 
 
+#: rad/s: by default the payload fit leaves out the rows of joint j where its filtered |qd_j| is
+#: below this, i.e. the samples around the joint's velocity reversals. There the Coulomb friction
+#: switches within milliseconds, the true acceleration jumps, and the zero-phase filter's qdd is
+#: wrong; the payload's inertia torque is small enough that this bias dominates it. On the
+#: virtual UR10e's payload-only runs (30 s, 500 Hz, 40 Hz filter, 6 trials with a tare) the
+#: determined inertia entries' worst error falls from 21-84 % to <= 6 %, mass within 1 %, com
+#: within 0.7 mm; thresholds scaled by each joint's peak speed or acceleration did not help
+#: (benchmarks/payload_sim.py). On the real 2.805 kg runs the two masses stay 1.1 % apart.
+REVERSAL_SPEED = 0.1
+
+
 def payload_system(model, logs, *, static: bool = False, rows=None, joints=None,
-                   processing: dict | None = None, robot=None) -> PayloadSystem:
+                   processing: dict | None = None, robot=None, min_speed=None) -> PayloadSystem:
     """The payload's regressor and torque residual of ``logs`` for the arm ``model`` (an
     :class:`IdentifiedModel`; a payload it already carries is ignored): see the module
     docstring. ``rows``: (A, B) for every log or one per log (1-based samples of the log,
     :meth:`mbcd.io.Log.slice_rows`); ``joints``: 0-based joints whose rows are used (default
-    all); ``static``: qd = qdd = 0 (holds)."""
+    all); ``static``: qd = qdd = 0 (holds); ``min_speed`` (rad/s, scalar or per joint; None: all
+    rows; :func:`identify_payload` passes :data:`REVERSAL_SPEED` by default): the rows of joint j
+    where its filtered |qd_j| is below it are left out (``keep``), the samples around its
+    velocity reversals (see :data:`REVERSAL_SPEED`)."""
     arm = model.robot(robot) if getattr(model, "payload", None) is None else replace(model, payload=None).robot(robot)
     n = arm.n_joints
     joints = np.arange(n) if joints is None else np.asarray(joints, int)
@@ -193,5 +209,16 @@ def payload_system(model, logs, *, static: bool = False, rows=None, joints=None,
         seg.append(N)
         src.append({"source": s, "rows": log.meta.get("rows"), "samples": N, "processing": pr.settings})
     tau_arm, tau_meas = np.concatenate(ta), np.concatenate(tm)
+    velocity = np.concatenate(vel)
+    keep = None
+    if min_speed is not None and not static:
+        nj = joints.size
+        vmin = np.broadcast_to(np.asarray(min_speed, float), (nj,))
+        if not np.all(np.isfinite(vmin) & (vmin >= 0)):
+            raise InputError(f"min_speed {np.asarray(min_speed).tolist()} rad/s; expected finite values >= 0")
+        keep = (np.abs(velocity).reshape(-1, nj) >= vmin).reshape(-1)
+        if not keep.any():
+            raise InputError(f"no sample moves faster than min_speed {vmin.tolist()} rad/s; expected a moving "
+                             "run (or min_speed=None)")
     return PayloadSystem(Y=np.vstack(Ys), y=tau_meas - tau_arm, joints=joints, segments=seg, tau_arm=tau_arm,
-                         tau_meas=tau_meas, sign=np.concatenate(sg), velocity=np.concatenate(vel), sources=src)
+                         tau_meas=tau_meas, sign=np.concatenate(sg), velocity=velocity, sources=src, keep=keep)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
+import numpy as np
+
 from ..errors import InputError
 
 #: fit weights the CLI offers: 'joint' (rows of joint j by 1/sigma_j, the default) or 'none'
@@ -37,20 +39,28 @@ class PayloadOutcome:
 def identify_payload_runs(model: Path, data: Sequence[str], *, out: Path, format: Optional[str] = None,
                           rows: Optional[str] = None, topic: Optional[str] = None, mass: Optional[float] = None,
                           static: bool = False, friction: bool = False, weights: str = "joint",
-                          reference: Optional[Sequence[str]] = None, overwrite: bool = False) -> PayloadOutcome:
+                          reference: Optional[Sequence[str]] = None, overwrite: bool = False,
+                          min_speed: Optional[float] = None) -> PayloadOutcome:
     """Read the runs with the payload (FILE or FILE@A:B; torque from the arm model's drive gains
     when the logs carry currents), fit the payload with the arm ``model`` fixed
     (:func:`mbcd.identification.identify_payload`: ``mass`` kg fixed when given, ``static`` for
     holds, ``friction`` for per-joint friction changes, ``weights`` 'joint' or 'none',
     ``reference`` unloaded runs of the same motion as a tare, FILE or FILE@A:B, ``rows`` applying
-    to them too) and write the loaded model to ``out`` (checked before the fit)."""
+    to them too, ``min_speed`` rad/s: rows of slower joints left out, default
+    :data:`mbcd.identification.payload.REVERSAL_SPEED`, 0: every row) and write the loaded model
+    to ``out`` (checked before the fit)."""
     from ..identification import identify_payload
     from ..identification.model import IdentifiedModel
     from ..io.atomic import check_writable
     from .channels import read_runs
 
+    from ..identification.payload import REVERSAL_SPEED
+
     if weights not in WEIGHTS:
         raise InputError(f"--weights {weights!r}; expected one of {', '.join(WEIGHTS)}")
+    if min_speed is not None and not (np.isfinite(min_speed) and min_speed >= 0):
+        raise InputError(f"--min-speed {min_speed!r} rad/s; expected a finite speed >= 0 (0: every row)")
+    min_speed = REVERSAL_SPEED if min_speed is None else (float(min_speed) or None)
     if static and friction:
         raise InputError("--friction with --static: static holds do not excite the friction; expected one of them")
     check_writable(out, overwrite)  # fail before the fit, not after it
@@ -64,7 +74,7 @@ def identify_payload_runs(model: Path, data: Sequence[str], *, out: Path, format
     refs = read_runs(list(reference), format, rows, arm, topic) if reference else None
     loaded, fit = identify_payload(arm, [log for _, log in runs], mass=mass, static=static, friction=friction,
                                    weights=None if weights == "none" else weights,
-                                   reference=None if refs is None else [log for _, log in refs],
+                                   reference=None if refs is None else [log for _, log in refs], min_speed=min_speed,
                                    meta={"arm_model": str(Path(model).resolve()), "runs": [p for p, _ in runs],
                                          **({"reference_runs": [p for p, _ in refs]} if refs else {})})
     loaded.to_json(out, overwrite=overwrite)
