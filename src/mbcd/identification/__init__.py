@@ -60,7 +60,8 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     friction rising with the transmitted torque; the Model docs, issue 14): mu from one least
     squares fit with the base parameters (:func:`mbcd.identification.friction.fit_load_friction`),
     then the ``method`` fit on tau - mu |tau| s. mu is fitted on ``load_friction_joints``
-    (0-based), by default on the joints whose gravity torque reaches 3x their fc
+    (0-based), by default on the joints whose gravity torque (with the description's masses)
+    reaches 3x their fc (least squares)
     (:func:`~mbcd.identification.friction.load_friction_joints`); stored in the model and in
     ``meta['load_friction']``."""
     if method not in METHODS:
@@ -110,7 +111,6 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
             return wls(Wb, T, n, base, nominal, **kw)
         return sdp(Wb, T, n, base, nominal, consistency=consistency, mass_upper_factor=mass_upper_factor, **kw)
 
-    fit = linear_fit(T)
     mu = None
     if load_friction:
         from .friction import fit_load_friction, model_sign
@@ -119,12 +119,19 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
         tau_m = T.reshape(-1, n)
         sgn = model_sign(r, np.vstack(Qd))
         if load_friction_joints is None:
-            g = r.with_parameters(fit.pi_standard).gravity(np.vstack(Qs))
-            js = auto_joints(g, StandardParameters(fit.pi_standard).coulomb)
+            # the rule needs only the gravity load (the description's masses) and fc (a plain
+            # least-squares fit of the Coulomb base parameters, each its own column)
+            sc = np.linalg.norm(Wb, axis=0)
+            sc[sc == 0] = 1.0
+            Ws = Wb / sc  # scaled normal equations: ~10x faster than lstsq's SVD of the tall Wb
+            x0 = np.linalg.lstsq(Ws.T @ Ws, Ws.T @ T, rcond=None)[0] / sc
+            fc = np.array([x0[base.labels.index(f"fc_{j + 1}")] for j in range(n)])
+            js = auto_joints(r.gravity(np.vstack(Qs)), fc)
         else:
             js = [int(j) for j in load_friction_joints]
         mu = fit_load_friction(Wb, T, tau_m, sgn, js)
-        fit = linear_fit(T - mu_term(mu, tau_m, sgn).reshape(-1))
+        T = T - mu_term(mu, tau_m, sgn).reshape(-1)
+    fit = linear_fit(T)
     m = {"data": sources, "residual_rms": fit.residual_rms.tolist(),
          "friction_sign": {"kind": sign, "velocity": v_sign}}
     if "covariance" in fit.info:

@@ -269,8 +269,6 @@ def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION
     explains), with 0 <= mu_j <= ``mu_max``. Only mu is returned (others 0); the caller's
     linear fit (OLS, WLS or SDP) then runs on tau - mu |tau| s. Raises FitError when a
     column is all zero (a joint that never moves)."""
-    from scipy.optimize import lsq_linear
-
     Wb, T = np.asarray(Wb, float), np.asarray(T, float).reshape(-1)
     tau, sign = np.atleast_2d(np.asarray(tau, float)), np.atleast_2d(np.asarray(sign, float))
     n = tau.shape[1]
@@ -281,17 +279,32 @@ def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION
     M = np.zeros((T.size, len(joints)))
     for c, j in enumerate(joints):
         M[j::n, c] = np.abs(tau[:, j]) * sign[:, j]
+    zero = ~np.any(M, axis=0)
+    if np.any(zero):
+        raise FitError(f"load-dependent friction: joint(s) {[joints[c] + 1 for c in np.flatnonzero(zero)]} never "
+                       "move in the fit data (s(qd) = 0); expected motion of every joint whose mu is fitted")
+    # Normal equations of [Wb M] (a few tens of columns; the tall matrix is formed once), solved with
+    # the bounds by an active set: a mu outside [0, mu_max] is fixed at its bound and the rest refitted.
     A = np.hstack([Wb, M])
     scale = np.linalg.norm(A, axis=0)
-    if np.any(scale[Wb.shape[1]:] == 0):
-        bad = [joints[c] + 1 for c in np.flatnonzero(scale[Wb.shape[1]:] == 0)]
-        raise FitError(f"load-dependent friction: joint(s) {bad} never move in the fit data (s(qd) = 0); "
-                       "expected motion of every joint whose mu is fitted")
     scale[scale == 0] = 1.0
-    lo = np.r_[np.full(Wb.shape[1], -np.inf), np.zeros(len(joints))]
-    hi = np.r_[np.full(Wb.shape[1], np.inf), mu_max * scale[Wb.shape[1]:]]
-    sol = lsq_linear(A / scale, T, bounds=(lo, hi), lsmr_tol="auto")
-    mu[joints] = sol.x[Wb.shape[1]:] / scale[Wb.shape[1]:]
+    As = A / scale
+    G, b = As.T @ As, As.T @ T
+    r, k = Wb.shape[1], len(joints)
+    fixed = np.full(k, np.nan)
+    for _ in range(k + 1):
+        free = np.r_[np.ones(r, bool), np.isnan(fixed)]
+        xf = np.where(np.isnan(fixed), 0.0, fixed) * scale[r:]
+        xs = np.zeros(r + k)
+        xs[r:] = xf
+        rhs = b[free] - G[np.ix_(free, ~free)] @ xs[~free]
+        xs[free] = np.linalg.lstsq(G[np.ix_(free, free)], rhs, rcond=None)[0]
+        m = xs[r:] / scale[r:]
+        bad = np.isnan(fixed) & ((m < 0) | (m > mu_max))
+        if not bad.any():
+            break
+        fixed[bad] = np.clip(m[bad], 0.0, mu_max)
+    mu[joints] = np.where(np.isnan(fixed), m, fixed)
     return mu
 
 
