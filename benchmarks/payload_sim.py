@@ -19,8 +19,11 @@ encoder counts). Per trial (own seeds):
 - a tare: an unloaded run of the same motion with other noise (``identify_payload(...,
   reference=...)``).
 
-Fits: ``identify_payload`` with (a) the truth's unloaded model as the arm model (the payload
-fit sees noise only), (b) the SDP arm model, (c) the SDP arm model and the tare; on the first
+Fits: ``identify_payload`` (its defaults: joint weights, and since issue 14's second stop the rows
+of a joint slower than ``min_speed`` = 0.1 rad/s left out, the samples around its velocity
+reversals) with (a) the truth's unloaded model as the arm model (the payload
+fit sees noise only), (b) the SDP arm model (with its load-dependent friction, the default),
+(c) the SDP arm model and the tare; on the first
 trial also without sensor noise (what is left is not noise). Per inertia component: estimate,
 truth, error, std (HAC), and whether the fit calls it determined (std <= 10 % of its value).
 Last, the processing bias: a noise-free run fitted on the simulator's true states and on the

@@ -162,6 +162,17 @@ def test_identify_recovers_mu_on_the_gravity_joints(method):
     assert np.all(on_rms[1:3] < 0.6 * off_rms[1:3]), (on_rms, off_rms)
 
 
+def test_no_term_where_the_data_have_none():
+    """A truth without the term: mu would only absorb noise (RMS gain < 2 %), so none is kept and
+    the model is the linear one."""
+    log = _log_of(_robot(None, sign=SMOOTH), noise=0.2)
+    model, _ = identify(ur10e(), log, method="ols", friction_sign="smooth", friction_sign_velocity=SMOOTH[1],
+                        processing={"cutoff": 20.0})
+    assert model.load_friction is None
+    gains = [g for g in model.meta["load_friction"]["rms_gain"] if g is not None]
+    assert model.meta["load_friction"]["joints"] == [2, 3] and max(gains) < 0.02, gains
+
+
 def test_gravity_rule_and_explicit_joints():
     g = np.array([[0.0, 100.0, 30.0, 3.0, 1.0, 0.1]])
     fc = np.array([12.0, 13.0, 5.0, 2.0, 2.8, 2.4])

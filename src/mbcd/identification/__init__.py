@@ -62,8 +62,9 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     then the ``method`` fit on tau - mu |tau| s. mu is fitted on ``load_friction_joints``
     (0-based), by default on the joints whose gravity torque (with the description's masses)
     reaches 3x their fc (least squares)
-    (:func:`~mbcd.identification.friction.load_friction_joints`); stored in the model and in
-    ``meta['load_friction']``."""
+    (:func:`~mbcd.identification.friction.load_friction_joints`), and kept where it lowers that
+    joint's residual by >= 2 % (:data:`~mbcd.identification.friction.LOAD_FRICTION_MIN_GAIN`);
+    stored in the model and in ``meta['load_friction']`` (with each joint's RMS gain)."""
     if method not in METHODS:
         raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")
     logs = [logs] if not isinstance(logs, (list, tuple)) else list(logs)
@@ -129,8 +130,11 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
             js = auto_joints(r.gravity(np.vstack(Qs)), fc)
         else:
             js = [int(j) for j in load_friction_joints]
-        mu = fit_load_friction(Wb, T, tau_m, sgn, js)
+        mu, gain = fit_load_friction(Wb, T, tau_m, sgn, js)
         T = T - mu_term(mu, tau_m, sgn).reshape(-1)
+        attempt = {"mu": mu.tolist(), "joints": [j + 1 for j in js],
+                   "rms_gain": [None if not np.isfinite(g) else float(g) for g in gain]}
+        mu = mu if mu.any() else None  # none kept: the model has no load-dependent term
     fit = linear_fit(T)
     m = {"data": sources, "residual_rms": fit.residual_rms.tolist(),
          "friction_sign": {"kind": sign, "velocity": v_sign}}
@@ -139,8 +143,8 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     if method == "sdp":
         m["consistency"] = consistency
         m["mass_upper_factor"] = mass_upper_factor
-    if mu is not None:
-        m["load_friction"] = {"mu": mu.tolist(), "joints": [j + 1 for j in js]}
+    if load_friction:
+        m["load_friction"] = attempt
     m.update(meta or {})
     model = IdentifiedModel(robot_name=robot.name, robot_source=robot.source, standard=fit.pi_standard,
                             base=fit.pi_b, base_set=base, drive_gains=K, friction_sign=sign,

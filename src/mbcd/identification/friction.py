@@ -258,7 +258,14 @@ def load_friction_joints(gravity, fc, ratio: float = LOAD_FRICTION_GRAVITY_RATIO
     return [int(j) for j in np.flatnonzero(gmax >= ratio * np.maximum(fc, 1e-12))]
 
 
-def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION_MAX) -> np.ndarray:
+#: a fitted mu_j is kept only where it lowers joint j's least-squares residual RMS by at least this
+#: fraction: the real UR10e's joints 2-3 gain 22-26 %; on the virtual robots, whose truth has no
+#: such term, mu absorbs noise and processing bias for < 1 % (Panda joints 5-6: 0.7 / 0.3 %)
+LOAD_FRICTION_MIN_GAIN = 0.02
+
+
+def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION_MAX,
+                      min_gain: float = LOAD_FRICTION_MIN_GAIN) -> tuple[np.ndarray, np.ndarray]:
     """Per-joint load-dependent Coulomb coefficient mu (n,) (Model docs: F gains mu |tau| s(qd)).
 
     One least-squares fit of eq. 5 with the observation matrix ``Wb`` (N*n, r) and torque ``T``
@@ -266,9 +273,11 @@ def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION
     j's rows, ``tau`` (N, n) the measured joint torque N*m and ``sign`` (N, n) the model's
     s(qd) (:func:`model_sign`). All base parameters are refitted with it (a constant fc has
     already absorbed mu |tau| at the run's mean load, so mu is what the variation of |tau|
-    explains), with 0 <= mu_j <= ``mu_max``. Only mu is returned (others 0); the caller's
-    linear fit (OLS, WLS or SDP) then runs on tau - mu |tau| s. Raises FitError when a
-    column is all zero (a joint that never moves)."""
+    explains), with 0 <= mu_j <= ``mu_max``. A joint whose residual RMS falls by less than
+    ``min_gain`` (a fraction) keeps mu_j = 0 and the rest is refitted. Returns (mu (n,), gain
+    (n,): each joint's RMS reduction, NaN where not fitted); the caller's linear fit (OLS, WLS or
+    SDP) then runs on tau - mu |tau| s. Raises FitError when a column is all zero (a joint that
+    never moves)."""
     Wb, T = np.asarray(Wb, float), np.asarray(T, float).reshape(-1)
     tau, sign = np.atleast_2d(np.asarray(tau, float)), np.atleast_2d(np.asarray(sign, float))
     n = tau.shape[1]
@@ -291,21 +300,37 @@ def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION
     As = A / scale
     G, b = As.T @ As, As.T @ T
     r, k = Wb.shape[1], len(joints)
-    fixed = np.full(k, np.nan)
-    for _ in range(k + 1):
-        free = np.r_[np.ones(r, bool), np.isnan(fixed)]
-        xf = np.where(np.isnan(fixed), 0.0, fixed) * scale[r:]
-        xs = np.zeros(r + k)
-        xs[r:] = xf
-        rhs = b[free] - G[np.ix_(free, ~free)] @ xs[~free]
-        xs[free] = np.linalg.lstsq(G[np.ix_(free, free)], rhs, rcond=None)[0]
-        m = xs[r:] / scale[r:]
-        bad = np.isnan(fixed) & ((m < 0) | (m > mu_max))
-        if not bad.any():
-            break
-        fixed[bad] = np.clip(m[bad], 0.0, mu_max)
-    mu[joints] = np.where(np.isnan(fixed), m, fixed)
-    return mu
+
+    def solve(use):
+        """x (r + k,) scaled, with the mu of joints not in ``use`` fixed at 0."""
+        fixed = np.where(use, np.nan, 0.0)
+        for _ in range(k + 1):
+            free = np.r_[np.ones(r, bool), np.isnan(fixed)]
+            xs = np.zeros(r + k)
+            xs[r:] = np.where(np.isnan(fixed), 0.0, fixed) * scale[r:]
+            rhs = b[free] - G[np.ix_(free, ~free)] @ xs[~free]
+            xs[free] = np.linalg.lstsq(G[np.ix_(free, free)], rhs, rcond=None)[0]
+            m = xs[r:] / scale[r:]
+            bad = np.isnan(fixed) & ((m < 0) | (m > mu_max))
+            if not bad.any():
+                return xs
+            fixed[bad] = np.clip(m[bad], 0.0, mu_max)
+        return xs
+
+    def rms(xs):
+        return np.sqrt(np.mean((T - As @ xs).reshape(-1, n) ** 2, axis=0))
+
+    base_rms = rms(solve(np.zeros(k, bool)))
+    use = np.ones(k, bool)
+    xs = solve(use)
+    gain = np.full(n, np.nan)
+    gain[joints] = 1.0 - rms(xs)[joints] / np.maximum(base_rms[joints], 1e-300)
+    weak = gain[joints] < min_gain
+    if weak.any():
+        use = ~weak
+        xs = solve(use)
+    mu[joints] = np.where(use, xs[r:] / scale[r:], 0.0)
+    return mu, gain
 
 
 def rigid_residual(robot, q, qd, qdd, tau) -> np.ndarray:
