@@ -81,9 +81,10 @@ def run_of(obs, log, k1, K, name):
     return Run(td[sl], log.t[sl], log.qd[sl], qdd[sl], source=name), command_signal(log, K)[sl]
 
 
-def fit(scheme, runs, cmds, fc, settle, creep=None, gate=None):
+def fit(scheme, runs, cmds, fc, settle, creep=None, gate=None, floor=None):
     """``creep``: the standstill fit's creep_factor (None: the library default; 0: off);
-    ``gate``: its settle_gate (None: the library default; 0: off)."""
+    ``gate``: its settle_gate (None: the library default; 0: off); ``floor``: its
+    gate_floor_factor (None: the library default; 0: no floor)."""
     rs = list(runs)
     if scheme == "static":
         return StaticThresholds.fit(rs, margin=0.1)
@@ -94,6 +95,8 @@ def fit(scheme, runs, cmds, fc, settle, creep=None, gate=None):
         fa["creep_factor"] = creep
     if gate is not None:
         fa["settle_gate"] = gate
+    if floor is not None:
+        fa["gate_floor_factor"] = floor
     return StandstillThresholds.fit(rs, fc, commands=list(cmds), settling_time=settle, **fa)  # its default margin
 
 
@@ -102,18 +105,18 @@ def detect(thr, run, cmd, rearm=True):
     return thr.detect(run.tau_d, run.t, qd=run.qd, qdd=run.qdd, rearm=rearm, **kw)
 
 
-def loro(runs: dict, fc, settle, schemes=SCHEMES, creep=None, capture=None, gate=None) -> dict:
+def loro(runs: dict, fc, settle, schemes=SCHEMES, creep=None, capture=None, gate=None, floor=None) -> dict:
     """scheme -> {run: [event times from the run start, s]} with thresholds fitted on the others.
     ``capture``: a dict, filled with {run: s from the run start when the standstill detector first
     captured its baseline (None: never)} (the start-up settling, with or without the creep rule).
 - **Settle gate** (``gate`` of :func:`fit`, :func:`loro`, :func:`sensitivity`): the standstill
-  fits' settle_gate (None: the library default; 0: off)."""
+  fits' settle_gate (None: the library default; 0: off); ``floor`` its gate_floor_factor."""
     out = {s: {} for s in schemes}
     names = list(runs)
     for n in names:
         others = [runs[m] for m in names if m != n]
         for s in schemes:
-            thr = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle, creep, gate)
+            thr = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle, creep, gate, floor)
             r, c = runs[n]
             out[s][n] = [round(float(e.time - r.t[0]), 3) for e in detect(thr, r, c).events]
             if capture is not None and s == "standstill":
@@ -163,7 +166,7 @@ def _pulse(t, t0, amp, rise):
 
 
 def sensitivity(runs_logs: dict, runs: dict, obs, K, fc, settle, schemes=("static", "friction-aware", "standstill"),
-                creep=None, gate=None) -> dict:
+                creep=None, gate=None, floor=None) -> dict:
     """scheme -> {"rest"|"moving": {joint: {amp: [delays ms or None]}}, "smallest_within_100ms": ...}."""
     cases = {"rest": [(f"p{k}", 5.0) for k in range(1, 6)],
              "moving": [(n, tt) for n in ("12-40sec_12harm", "12-50sec_12harm") for tt in (10.0, 25.0, 40.0)]}
@@ -184,7 +187,7 @@ def sensitivity(runs_logs: dict, runs: dict, obs, K, fc, settle, schemes=("stati
                             if n not in thr_cache:
                                 others = [runs[m] for m in names if m != n]
                                 thr_cache[n] = fit(s, [r for r, _ in others], [c for _, c in others], fc, settle,
-                                                   creep, gate)
+                                                   creep, gate, floor)
                             log, k1 = runs_logs[n]
                             t_on = log.t[0] + tt
                             cur = log.current.copy()

@@ -27,6 +27,14 @@ noise; dead_band:V; smooth:V; exact), the model identified as always. Result for
 standstill scheme (benchmarks/results/detection_friction.json): the model's own sign
 (tanh(qd / 0.01)) is best; dead_band, smooth:0.03 and smooth:0.1 find the gentle still-arm
 pushes later (median 198-216 ms against 155) and raise false alarms (14-24 per hour).
+
+``--settle-gate G --gate-floor K`` (issue 11): every standstill fit with that settle gate (in
+units of the rest band; 0: off) and noise floor (K x the at-rest sigma of the gated quantity; 0:
+none) instead of the library defaults (0.5 and 6). Standstill scheme, 30 min held-out (still /
+moving gentle medians ms, held-out false alarms at 1 kHz): gate off: UR10e 155 / 207, 0;
+Panda 113 / 138, 1. Gate 0.5, K = 4: UR10e 155 / 207, 0; Panda 142 / 138, 2. Gate 0.5, K = 6 (the
+default): see benchmarks/results/detection.json. Runs in /tmp while the identification code was
+being changed by others (README: which ran on which code).
 """
 from __future__ import annotations
 
@@ -202,6 +210,24 @@ def _fit_summary(det, warns) -> dict:
     return out
 
 
+def _standstill_overrides(gate, floor) -> dict:
+    """--settle-gate / --gate-floor: every StandstillThresholds.fit of this process (the
+    application layer's scheme fits call it without these keywords) takes them as its defaults.
+    Returns the values in effect, for the JSON."""
+    from mbcd.detection import standstill as ss
+
+    kw = {k: v for k, v in (("settle_gate", gate), ("gate_floor_factor", floor)) if v is not None}
+    if kw:
+        orig = ss.StandstillThresholds.fit.__func__
+
+        def fit(cls, *args, **kwargs):
+            return orig(cls, *args, **{**kw, **kwargs})
+
+        ss.StandstillThresholds.fit = classmethod(fit)
+    return {"settle_gate": kw.get("settle_gate", ss.DEFAULT_SETTLE_GATE),
+            "gate_floor_factor": kw.get("gate_floor_factor", ss.DEFAULT_SETTLE_GATE_FLOOR)}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", nargs="*", default=list(S.ROBOTS), choices=list(S.ROBOTS))
@@ -218,6 +244,12 @@ def main(argv=None) -> dict:
                     help="detection-time Coulomb sign(s) of the observers, each run with every scheme "
                          "(issue 11): model (the identified sign), dead_band (v_db from the at-rest velocity "
                          "noise of the fit runs), dead_band:V, smooth:V (V rad/s), exact")
+    ap.add_argument("--settle-gate", type=float, default=None, metavar="G",
+                    help="settle gate of the standstill fits (issue 11; in units of the rest band, 0: off; "
+                         "default: the library's DEFAULT_SETTLE_GATE)")
+    ap.add_argument("--gate-floor", type=float, default=None, metavar="K",
+                    help="the settle gate's noise floor of the standstill fits, in units of the at-rest sigma "
+                         "of tau_d (0: no floor; default: the library's DEFAULT_SETTLE_GATE_FLOOR)")
     ap.add_argument("--quick", action="store_true", help="smoke test: 3 hard, 2 firm, 3+3 gentle, 2 min")
     ap.add_argument("--json", nargs="?", const=str(OUT), default=None, metavar="FILE",
                     help=f"write the results (default {OUT.relative_to(OUT.parents[2])})")
@@ -228,6 +260,7 @@ def main(argv=None) -> dict:
         S.MARGIN = a.margin
     if a.min_duration is not None:
         S.MIN_DURATION = a.min_duration
+    gate_setup = _standstill_overrides(a.settle_gate, a.gate_floor)
     wall = time.perf_counter()
     started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
     timings, per_robot = {}, {}
@@ -246,7 +279,7 @@ def main(argv=None) -> dict:
     payload = {
         "benchmark": "detection", "machine": machine(), "timings_s": timings, "quick": bool(a.quick),
         "detection_sources_sha256": SOURCES, "run_started": started,
-        "setup": {"friction": a.friction, "margin": S.MARGIN, "min_duration": S.MIN_DURATION, "target_false_alarm_rate_per_hour": S.TARGET_RATE,
+        "setup": {"friction": a.friction, "standstill_settle_gate": gate_setup, "margin": S.MARGIN, "min_duration": S.MIN_DURATION, "target_false_alarm_rate_per_hour": S.TARGET_RATE,
                   "fit_runs": [[x[0], x[1], x[2], x[3]] for x in S.FIT_RUNS],
                   "fit_seconds": sum(x[2] for x in S.FIT_RUNS), "targets": TARGETS,
                   "robots": {r: p["setup"] for r, p in per_robot.items()}},

@@ -88,16 +88,18 @@ means the estimate has stopped changing" (while settling, any |tau_d_i - b_i| ab
 rest_bound_i restarts the settle timer; b follows tau_d through the 0.05 s low-pass). The fit runs
 twice (without the gate, then with the gate scaled by the first band; a third pass changes nothing
 at L = 40, at L = 80 it widens joint 1 4.32 -> 4.53). 0.5 (half the band, as the drift
-gate's argument) is the value measured here; the library default is off (0): on the virtual
-robots it costs a held-out false alarm (UR10e) and gentle-push delay (Panda), see
-mbcd.detection.standstill.DEFAULT_SETTLE_GATE. L = 40: LORO false alarms 0 -> 0; push_pose_2 84/10/20/44/20/34 -> 74/10/20/44/20/22
+gate's argument) is the value measured here. Alone (no noise floor) it did not generalise to the
+virtual robots (a held-out false alarm on the UR10e, gentle-push delay on the Panda); with the noise
+floor below it is the library default (mbcd.detection.standstill.DEFAULT_SETTLE_GATE; this sweep
+was measured without the floor, before it existed). L = 40: LORO false alarms 0 -> 0; push_pose_2 84/10/20/44/20/34 -> 74/10/20/44/20/22
 ms, events before the onset 0/1/0/0/0/0 -> none (push 2's restart during joint 3's relaxation);
 rest bands 4.06 2.00 0.62 -> 3.74 2.00 0.57 N*m (the unload run's baseline waits 0.23 -> 0.38 s);
 rest time of the fit 78.6 -> 76.5 s; smallest pulses unchanged. 0.25: push 2 334 ms (the narrower
 joint-2 band 1.76 ... found late); 0.75 as 0.5; 1.0 keeps the early event. L = 80: the early event
 goes too (push 2 366 -> 10 ms), but push 1 74 -> 84 and push 4 32 -> 44 ms, joint 1 4.20 -> 4.32 N*m.
-With the gate on (measured while it was the default; detection_real_creep.json,
-detection_real_friction.json and detection_real.json are now again without it, the default): the creep rule no longer matters on
+With the gate on (measured while it was first the default; detection_real_creep.json and
+detection_real_friction.json are without it, detection_real.json has the gate with its noise floor,
+the default now): the creep rule no longer matters on
 these runs (creep off: 0 false alarms instead of 1, push 1 84 ms, bands 4.02 1.93 0.67 N*m; factors
 1-5 all as 1.5), and every wider friction sign finds push 1 at 84 instead of 96 ms and push 6 at 22
 instead of 34; the exact sign gets 2 false alarms instead of 1. L = 20 with the gate: push_pose_2 96/290/20/54/30/34 -> 74/10/20/54/30/34 ms, the early
@@ -105,6 +107,17 @@ event gone, LORO still 1 false alarm (06-20sec_10harm at 20.36 s, in motion), jo
 3.25 N*m, smallest 0.05 s-rise pulse on joint 1 at rest 10 -> 5 N*m. The tail-fitted variant
 (standstill R=1/h, not the default) loses at L = 40: push 1 84 -> 106 ms, push 3 found only before
 its onset (1 early event; LORO 9 -> 8).
+
+Settle gate noise floor (issue 11; ``--gate-floor 0 4 6 8 10 12 --with-gate 0.5``, results in
+benchmarks/results/detection_real_gate_floor.json): the gate's threshold per joint is
+max(0.5 x rest_bound_i, k x sigma_i), sigma_i the at-rest noise of the gated quantity (tau_d minus
+its 0.05 s low-pass, 1.4826 x MAD over the settled rest samples of the first, gate-free pass of the
+fit): on these runs 0.17 0.13 0.06 0.036 0.037 0.041 N*m (L = 40). k = 4, 6, 8: as without a floor
+(push_pose_2 74/10/20/44/20/22 ms, nothing before any onset, LORO 0; the floor is below half the
+band on joints 1-2, above it on the wrists: rest bands 3.74 2.00 0.57 -> 3.83 2.00 0.61 (k = 6),
+3.89 2.00 0.65 (k = 8)). k = 10: push 1 84 ms; k = 12: push 2's early event is back (push 2 290 ms).
+The library default is k = 6 (mbcd.detection.standstill.DEFAULT_SETTLE_GATE_FLOOR), the middle of
+the range that changes nothing here; measured on this one push log only.
 """
 from __future__ import annotations
 
@@ -337,6 +350,13 @@ def main(argv=None) -> dict:
                          "|tau_d - baseline| > G x rest band restarts the settle timer, 0: off), momentum "
                          "L=--gain, the model's friction sign; writes --json (default "
                          "benchmarks/results/detection_real_gate.json)")
+    ap.add_argument("--gate-floor", nargs="+", type=float, metavar="K",
+                    help="only compare noise floors of the settle gate (issue 11; the gate's threshold is "
+                         "max(G x rest band, K x the at-rest sigma of tau_d), 0: no floor) with the gate "
+                         "--with-gate G, momentum L=--gain; writes --json (default "
+                         "benchmarks/results/detection_real_gate_floor.json)")
+    ap.add_argument("--with-gate", type=float, default=0.5, metavar="G",
+                    help="the settle gate of --gate-floor (default 0.5); --settle-gate sweeps use the default floor")
     ap.add_argument("--gain", type=float, default=40.0,
                     help="momentum gain L (1/s) of --friction, --creep and --settle-gate")
     args = ap.parse_args(argv)
@@ -382,7 +402,7 @@ def main(argv=None) -> dict:
 
 
 def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None, creep=None,
-                    gate=None) -> dict:
+                    gate=None, floor=None) -> dict:
     """Issue 11: leave-one-run-out false alarms over every shared free run, the real pushes of
     push_pose_2 against onsets labelled from the current, and semi-synthetic torque pulses
     (benchmarks/_real_standstill.py) for the momentum observer with ``gain`` L (1/s), its
@@ -390,7 +410,8 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
     "model": the identified sign). ``schemes``: a subset of _real_standstill.SCHEMES (default all;
     the sensitivity covers static / friction-aware / standstill among them). ``creep``: the
     standstill fits' creep_factor (None: the library default; 0: no creep rule); ``gate``: their
-    settle_gate (None: the library default; 0: off)."""
+    settle_gate (None: the library default; 0: off); ``floor``: their gate_floor_factor (the gate's
+    noise floor in units of the at-rest sigma; None: the library default; 0: no floor)."""
     import _real_standstill as rs
 
     schemes = tuple(schemes or rs.SCHEMES)
@@ -401,15 +422,15 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
     fc = model.friction["fc"]
     runs = {n: rs.run_of(obs, log, k1, K, n) for n, (log, k1) in logs.items()}
     capture = {}
-    loro = rs.loro(runs, fc, settle, schemes, creep, capture, gate)
+    loro = rs.loro(runs, fc, settle, schemes, creep, capture, gate, floor)
     allr = list(runs.values())
-    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle, creep, gate) for s in schemes}
+    thr = {s: rs.fit(s, [r for r, _ in allr], [c for _, c in allr], fc, settle, creep, gate, floor) for s in schemes}
     e38_runs = {n: rs.run_of(None, log, k1, K, n)[0] for n, (log, k1) in logs.items()}
     eq38 = StaticThresholds.fit(list(e38_runs.values()), margin=0.1)
     push = rs.pushes(DATA, K, obs, thr, eq38)
     sens = rs.sensitivity(logs, runs, obs, K, fc, settle,
                           schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes], creep=creep,
-                          gate=gate)
+                          gate=gate, floor=floor)
     st = thr["standstill"]
     return {"observer": f"momentum L={gain:g}/s", "friction_sign": friction, "friction_keys": fkeys,
             "runs": list(runs), "loro_false_alarms": loro, "push_pose_2": push,
@@ -419,6 +440,9 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
             "creep_factor": st.fit_info.get("creep_factor"),
             "creep_velocity": None if st.creep_velocity is None else st.creep_velocity.tolist(),
             "settle_gate": st.fit_info.get("settle_gate"),
+            "gate_floor_factor": st.fit_info.get("gate_floor_factor"),
+            "rest_noise_sigma": st.fit_info.get("rest_noise_sigma"),
+            "settle_gate_floor": None if st.settle_gate_floor is None else st.settle_gate_floor.tolist(),
             "rest_bound_passes": st.fit_info.get("rest_bound_passes"),
             "loro_first_capture_s": capture, "rest_seconds": st.fit_info["rest_seconds"]}
 
@@ -427,7 +451,8 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
 #: keyword, table label, benchmark name, results file)
 SWEEPS = {"friction": ("friction", "friction", "friction sign at detection", "--friction", "detection_real_friction.json"),
           "creep": ("creep", "creep", "creep factor", "--creep", "detection_real_creep.json"),
-          "settle_gate": ("settle_gate", "gate", "settle gate", "--settle-gate", "detection_real_gate.json")}
+          "settle_gate": ("settle_gate", "gate", "settle gate", "--settle-gate", "detection_real_gate.json"),
+          "gate_floor": ("gate_floor", "floor", "gate floor factor", "--gate-floor", "detection_real_gate_floor.json")}
 
 
 def sweep_main(args, sweep: str) -> dict:
@@ -445,10 +470,13 @@ def sweep_main(args, sweep: str) -> dict:
     for v in getattr(args, attr):
         t1 = time.perf_counter()
         key = v if sweep == "friction" else ("off" if v == 0 else f"{v:g}")
-        parts[key] = standstill_part(model, args.gain, schemes=("standstill",), logs=logs, **{kw: v})
+        extra = {"gate": args.with_gate} if sweep == "gate_floor" else {}
+        parts[key] = standstill_part(model, args.gain, schemes=("standstill",), logs=logs, **{kw: v}, **extra)
         parts[key]["seconds"] = time.perf_counter() - t1
         print_friction({key: parts[key]}, header=not len(parts) - 1, flush=True, label=label)
     mdl = {"file": ID_FILE, "rows": ID_ROWS, "friction_sign": model.friction_sign}
+    if sweep == "gate_floor":
+        mdl |= {"settle_gate": args.with_gate}
     if sweep == "friction":
         mdl |= {"friction_sign_velocity": model.friction_sign_velocity, "fc": list(model.friction["fc"])}
     payload = {"benchmark": f"detection_real {flag}", "label": label, "machine": machine(),
@@ -474,6 +502,9 @@ def print_friction(parts: dict, header: bool = True, flush: bool = False,
         keys = p.get("friction_keys") or {}
         vel = p.get("creep_velocity") if label in ("creep factor", "settle gate") else keys.get("friction_sign_velocity")
         vtxt = "-" if vel is None else " ".join(f"{1e4 * x:.1f}" for x in np.broadcast_to(vel, (6,)))
+        if label == "gate floor factor":  # the floor, N*m, in place of the velocity
+            fl = p.get("settle_gate_floor")
+            vtxt = "floor N*m: " + ("-" if fl is None else " ".join(f"{x:.2f}" for x in fl))
         fa = p["loro_false_alarms"]["standstill"]
         bad = ", ".join(f"{n} ({len(e)})" for n, e in fa.items() if e)
         d = p["push_pose_2"]["schemes"]["standstill"]

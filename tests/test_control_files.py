@@ -215,3 +215,40 @@ def test_standstill_settle_gate_row_round_trips_and_is_absent_when_off(tmp_path)
         thr = StandstillThresholds(motion, [0.7, 0.4], startup_time=0.225, settle_gate=gate)
         rows = dict(_channel_rows(thr, 40.0, "momentum", tmp_path / "t.txt")[0].rows)
         assert (rows.get("settle_gate") == 0.5) if gate else "settle_gate" not in rows
+
+
+def test_standstill_settle_gate_floor_row_round_trips_and_is_absent_without_gate(tmp_path):
+    """The settle gate's noise floor (issue 11): a row of n N*m values with the gate on, none
+    without a floor or with the gate off (the file reads as before: no floor), a negative, NaN
+    or wrong-length floor refused; export-cpp's rows carry a fitted floor."""
+    from mbcd.detection.standstill import StandstillThresholds
+    from mbcd.workflow.controller import _channel_rows
+
+    lo, up = -np.arange(1.0, 7.0), np.arange(1.0, 7.0)
+    coef = np.zeros((3, 6))
+    kw = dict(reversal_velocity=0.05, rest_bound=np.full(6, 0.7), rest_velocity=0.01, settle_time=1.0,
+              startup_time=0.225, baseline_time=0.05, drift_time=1.0, drift_gate=0.8)
+    floor = np.array([0.6, 0.5, 0.2, 0.1, 0.1, np.inf])
+    write_standstill_file(tmp_path / "f.txt", lo, up, coef, coef, settle_gate=0.5, settle_gate_floor=floor, **kw)
+    k = read_keyed_file(tmp_path / "f.txt")
+    assert k["settle_gate"] == [0.5] and k["settle_gate_floor"] == floor.tolist()
+    write_standstill_file(tmp_path / "n.txt", lo, up, coef, coef, settle_gate=0.5, **kw)
+    assert "settle_gate_floor" not in read_keyed_file(tmp_path / "n.txt")
+    write_standstill_file(tmp_path / "o.txt", lo, up, coef, coef, settle_gate=0.0, settle_gate_floor=floor, **kw)
+    assert not {"settle_gate", "settle_gate_floor"} & set(read_keyed_file(tmp_path / "o.txt"))
+    ss = ChannelRows("standstill", standstill_rows(None, lo, up, coef, coef, settle_gate=0.5,
+                                                   settle_gate_floor=floor, **kw), 1, 40.0)
+    write_multi_file(tmp_path / "m.txt", [ss, ChannelRows("static", static_rows(None, lo, up), 1, 5.0)])
+    _, blocks = read_channel_file(tmp_path / "m.txt")
+    assert blocks[0]["settle_gate_floor"] == floor.tolist() and "settle_gate_floor" not in blocks[1]
+    for bad in (np.full(6, -0.1), np.full(6, np.nan), np.full(5, 0.1)):
+        with pytest.raises(InputError, match="settle_gate_floor"):
+            write_standstill_file(tmp_path / "bad.txt", lo, up, coef, coef, settle_gate=0.5, settle_gate_floor=bad,
+                                  **kw)
+    assert not (tmp_path / "bad.txt").exists()
+    z = np.zeros((3, 2))
+    motion = TimeVaryingThresholds([-5.0, -5.0], [5.0, 5.0], z, z)
+    for fl in ([0.3, 0.2], None):
+        thr = StandstillThresholds(motion, [0.7, 0.4], startup_time=0.225, settle_gate=0.5, settle_gate_floor=fl)
+        rows = dict(_channel_rows(thr, 40.0, "momentum", tmp_path / "t.txt")[0].rows)
+        assert (rows["settle_gate_floor"].tolist() == fl) if fl else "settle_gate_floor" not in rows

@@ -259,11 +259,13 @@ def test_standstill_settle_gate_removes_push_2s_early_event(bench, ur10e_data):
     restarts 1 s before push 2 while joint 3 still relaxes from push 1 (qd 2-3e-4 rad/s, within
     its creep velocity; the estimate still moves), so without the gate (settle_gate 0) the
     baseline is captured mid-relaxation and an event comes before push 2's onset. With the
-    gate at half the rest band (an option, off by default: on the virtual robots it costs a false
-    alarm and gentle-push delay; fit on all 27 shared free runs, momentum L = 40 /s) every
-    push is found within 80 ms of its onset and nothing comes before; the left-out unload run
-    (its joint-1 current still moves at the log start with qd = 0) captures its baseline later
-    (benchmarks/detection_real.py --settle-gate: 0.23 -> 0.38 s)."""
+    gate at half the rest band and the library's noise floor (k sigma of the at-rest noise of
+    the gated quantity; fit on all 27 shared free runs, momentum L = 40 /s) every push is found
+    within 80 ms of its onset and nothing comes before, as with the floor-free gate; the
+    left-out unload run (its joint-1 current still moves at the log start with qd = 0) captures
+    its baseline later (benchmarks/detection_real.py --settle-gate: 0.23 -> 0.38 s).
+    Measured on this one push log only."""
+    from mbcd.detection.standstill import DEFAULT_SETTLE_GATE_FLOOR
     import _real_standstill as rs
     from mbcd.detection import StaticThresholds
     from mbcd.observers import make_observer
@@ -278,11 +280,19 @@ def test_standstill_settle_gate_removes_push_2s_early_event(bench, ur10e_data):
                                 margin=0.1)
     thr = {g: rs.fit("standstill", [r for r, _ in allr], [c for _, c in allr], fc, settle, None, g)
            for g in (0, 0.5)}
-    p = rs.pushes(ur10e_data, bench.K, obs, {"off": thr[0], "gate": thr[0.5]}, eq38)["schemes"]
-    assert not thr[0].uses_settle_gate and thr[0.5].settle_gate == 0.5
+    bare = rs.fit("standstill", [r for r, _ in allr], [c for _, c in allr], fc, settle, None, 0.5, 0)
+    p = rs.pushes(ur10e_data, bench.K, obs, {"off": thr[0], "gate": thr[0.5], "bare": bare}, eq38)["schemes"]
+    assert not thr[0].uses_settle_gate and thr[0.5].settle_gate == 0.5 and bare.settle_gate_floor is None
     assert p["off"]["events_before_onset"][1] >= 1, p["off"]
-    assert p["gate"]["events_before_onset"] == [0] * 6, p["gate"]
-    assert all(d is not None and 0 <= d <= 80 for d in p["gate"]["delay_ms"]), p["gate"]
+    for k in ("gate", "bare"):
+        assert p[k]["events_before_onset"] == [0] * 6, (k, p[k])
+        assert all(d is not None and 0 <= d <= 80 for d in p[k]["delay_ms"]), (k, p[k])
+    # the floor: k x the at-rest sigma, within the issue's at-rest noise (std 0.05-0.25 N*m on the
+    # push log; the wrists' here a little below)
+    sigma = np.asarray(thr[0.5].fit_info["rest_noise_sigma"])
+    assert np.all((sigma > 0.02) & (sigma < 0.3)), sigma
+    if DEFAULT_SETTLE_GATE_FLOOR:
+        np.testing.assert_allclose(thr[0.5].settle_gate_floor, DEFAULT_SETTLE_GATE_FLOOR * sigma, rtol=1e-12)
     # the fit's two passes: the first is the ungated fit; the gate narrows joint 1's band
     passes = thr[0.5].fit_info["rest_bound_passes"]
     np.testing.assert_allclose(passes[0], thr[0].rest_bound, rtol=1e-12)

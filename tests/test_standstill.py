@@ -57,10 +57,11 @@ def test_rest_band_is_the_margin_rule_on_settled_deviations():
     assert thr.rest_bound[0] < 0.15 * FC[0]
     assert thr.fit_info["rest_seconds"] == pytest.approx(4 * (20.0 - 2.0 - 0.35 - 1.0), abs=1.0)
     assert thr.uses_command and np.all(thr.command_tolerance >= 0.05)
-    # with it (the default), white noise beyond half the band of the low-passed deviation
-    # (~3 sigma of tau_d - b with this margin) now and then restarts a settle timer: a little less rest
-    gated = _fit(runs, margin=0.2)
-    assert 0.8 * thr.fit_info["rest_seconds"] < gated.fit_info["rest_seconds"] <= thr.fit_info["rest_seconds"]
+    # with the gate and no noise floor, white noise beyond half the band of the low-passed
+    # deviation (~3 sigma of tau_d - b with this margin) now and then restarts a settle timer: a
+    # little less rest (test_settle_gate_noise_floor: the floor restores it)
+    gated = _fit(runs, margin=0.2, settle_gate=0.5, gate_floor_factor=0)
+    assert 0.8 * thr.fit_info["rest_seconds"] < gated.fit_info["rest_seconds"] < thr.fit_info["rest_seconds"]
 
 
 def test_push_on_a_still_arm_found_at_its_onset_and_motion_is_quiet():
@@ -402,11 +403,12 @@ def test_fit_options_creep_factor_is_checked():
 
 
 # -- the settle gate (issue 11: settled means the estimate has stopped changing) --------------
-def _ramping_start(seed, rate=20.0, ramp_end=0.6, push=None):
+def _ramping_start(seed, rate=20.0, ramp_end=0.6, push=None, start=-5.0):
     """A held-out run that starts while joint 1's estimate still moves with qd = 0 (the holding
-    current relaxing at a log start; the creep rule sees nothing): +``rate`` N*m/s from -5 N*m for
-    ``ramp_end`` s (to 7 N*m, within the friction-aware motion bounds), then it holds."""
-    r, c = _run(seed, hold=(-5.0, -1.0), push=push)
+    current relaxing at a log start; the creep rule sees nothing): +``rate`` N*m/s from ``start``
+    N*m for ``ramp_end`` s (to 7 N*m by default, within the friction-aware motion bounds), then it
+    holds."""
+    r, c = _run(seed, hold=(start, -1.0), push=push)
     x = r.tau_d.copy()
     x[:, 0] += rate * np.minimum(r.t, ramp_end) * (r.t < 8.0)
     return Run(x, r.t, r.qd, r.qdd, source=r.source), c
@@ -416,14 +418,16 @@ def test_settle_gate_at_start_delays_the_baseline_and_removes_the_false_alarm():
     """Without the gate the baseline is captured startup_time s after the start, mid-ramp, and the
     rest of the ramp crosses the band; with it the settle timer restarts while |tau_d - b| >
     settle_gate * rest_bound, so the baseline is captured startup_time s after the ramp; a push
-    afterwards is found at its onset."""
+    afterwards is found at its onset. Without the noise floor (the gate alone; this ramp's lag,
+    0.8 N*m, is ~5 sigma of this white noise, under a 6-sigma floor: test_settle_gate_noise_floor)."""
     runs = [_run(k, name=f"r{k}") for k in range(4)]
-    gated, off = _fit(runs, settle_gate=0.5), _fit(runs, settle_gate=0)
+    gated, off = _fit(runs, settle_gate=0.5, gate_floor_factor=0), _fit(runs, settle_gate=0)
     assert gated.uses_settle_gate and gated.settle_gate == 0.5 and not off.uses_settle_gate
     # the fit runs start settled (noise only): the band hardly changes with the gate
     np.testing.assert_allclose(gated.rest_bound, off.rest_bound, rtol=0.1)
     assert gated.fit_info["rest_bound_passes"][0] == pytest.approx(off.rest_bound.tolist(), rel=1e-12)
     assert len(gated.fit_info["rest_bound_passes"]) == 2 and off.fit_info["settle_gate"] is None
+    assert gated.settle_gate_floor is None and gated.fit_info["gate_floor_factor"] is None
     r, c = _ramping_start(60)
     early = off.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True)
     assert early.detected and early.first_time < 1.0
@@ -456,16 +460,24 @@ def test_settle_gate_at_start_delays_the_baseline_and_removes_the_false_alarm():
 def test_settle_gate_json_round_trip_and_old_files_read_as_off(tmp_path):
     import json
 
-    thr = _fit([_run(k, name=f"r{k}") for k in range(3)], settle_gate=0.5)
+    thr = _fit([_run(k, name=f"r{k}") for k in range(3)], settle_gate=0.5, gate_floor_factor=6.0)
+    assert thr.settle_gate_floor is not None
     p = tmp_path / "thr.json"
     thr.to_json(p)
     back = load_thresholds(p)
     assert back.settle_gate == 0.5
-    r, c = _ramping_start(70)
+    np.testing.assert_array_equal(back.settle_gate_floor, thr.settle_gate_floor)
+    r, c = _ramping_start(70, rate=30.0, start=-8.0)  # lag 1.2 N*m: above the floor (~1.0)
     ev = [e.time for e in thr.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events]
     assert ev == [e.time for e in back.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events]
-    # a file written before the gate (no settle_gate key) loads with it off: the start-up alarm
+    # a file written before the noise floor (settle_gate, no settle_gate_floor) reads as no floor
     d = json.loads(p.read_text())
+    del d["settle_gate_floor"]
+    nf = tmp_path / "nofloor.json"
+    nf.write_text(json.dumps(d))
+    o = load_thresholds(nf)
+    assert o.settle_gate == 0.5 and o.settle_gate_floor is None and o.detector().settle_gate_floor is None
+    # a file written before the gate (no settle_gate key) loads with it off: the start-up alarm
     del d["settle_gate"]
     old = tmp_path / "old.json"
     old.write_text(json.dumps(d))
@@ -473,11 +485,63 @@ def test_settle_gate_json_round_trip_and_old_files_read_as_off(tmp_path):
     assert o.settle_gate == 0.0 and not o.uses_settle_gate
     ev_old = [e.time for e in o.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).events]
     assert ev_old and ev_old[0] < 1.0 and not ev
-    # off is not written (an ungated fit reads as before)
-    assert "settle_gate" not in _fit([_run(k) for k in range(3)], settle_gate=0).to_dict()
+    # off is not written (an ungated fit reads as before), nor is its floor
+    d0 = _fit([_run(k) for k in range(3)], settle_gate=0).to_dict()
+    assert "settle_gate" not in d0 and "settle_gate_floor" not in d0
     for bad in (-0.5, float("nan")):
         with pytest.raises(InputError, match="settle_gate"):
             StandstillThresholds(thr.motion, thr.rest_bound, settle_gate=bad)
+    for bad in ([-0.1, 0.1], [0.1, float("nan")], [0.1, 0.1, 0.1]):
+        with pytest.raises(InputError, match="settle_gate_floor"):
+            StandstillThresholds(thr.motion, thr.rest_bound, settle_gate=0.5, settle_gate_floor=bad)
+    with pytest.raises(InputError, match="gate_floor_factor"):
+        _fit([_run(k) for k in range(3)], settle_gate=0.5, gate_floor_factor=-1.0)
+
+
+def test_settle_gate_noise_floor_is_k_sigma_and_keeps_noise_from_restarting():
+    """The floor is k x the at-rest sigma of tau_d - (its baseline_time low-pass): for white noise
+    N(0, s) and a = dt / baseline_time = 0.2 that quantity is (1 - a)(x_k - b_{k-1}), of std
+    s (1 - a) sqrt(2 / (2 - a)) = 0.843 s (0.169 and 0.042 N*m here). With the gate and a margin of
+    0.2 (half the band ~2.8 of those sigma) the noise restarts settle timers: less rest in the fit,
+    later captures on held-out runs; a 6-sigma floor undoes both exactly (white noise beyond 6
+    sigma: ~2e-9 per sample), while a ramp whose low-pass lag (1.2 N*m at 30 N*m/s) is above the
+    floor is still gated: no start-up false alarm."""
+    from mbcd.detection.standstill import DEFAULT_SETTLE_GATE_FLOOR, gate_deviation
+
+    runs = [_run(k, name=f"r{k}") for k in range(4)]
+    off = _fit(runs, margin=0.2, settle_gate=0)
+    bare = _fit(runs, margin=0.2, settle_gate=0.5, gate_floor_factor=0)
+    floored = _fit(runs, margin=0.2, settle_gate=0.5, gate_floor_factor=6.0)
+    sigma = np.asarray(floored.fit_info["rest_noise_sigma"])
+    np.testing.assert_allclose(sigma, 0.8433 * np.array([0.2, 0.05]), rtol=0.05)
+    np.testing.assert_allclose(floored.settle_gate_floor, 6.0 * sigma, rtol=1e-12)
+    assert floored.fit_info["gate_floor_factor"] == 6.0
+    # the floor is above half the band (the case it is for) and so sets the gate
+    assert np.all(floored.settle_gate_floor > 0.5 * floored.rest_bound)
+    # gate_deviation is the detector's own recursion (b_0 = x_0, b_k = b_{k-1} + a (x_k - b_{k-1}))
+    r0 = runs[0][0]
+    b, ref = r0.tau_d[0].copy(), np.zeros_like(r0.tau_d)
+    for k in range(r0.t.size):
+        b += 0.2 * (r0.tau_d[k] - b)
+        ref[k] = r0.tau_d[k] - b
+    np.testing.assert_allclose(gate_deviation(r0.tau_d, r0.t, 0.05), ref, atol=1e-12)
+    # rest time of the fit: the bare gate loses some to noise; the floor gives all of it back
+    assert bare.fit_info["rest_seconds"] < off.fit_info["rest_seconds"] - 1.0
+    assert floored.fit_info["rest_seconds"] == pytest.approx(off.fit_info["rest_seconds"], abs=1.5 * DT)
+    # held-out noise-only runs: first capture as without the gate; the bare gate is later on some
+    late = 0
+    for seed in range(10, 16):
+        r, c = _run(seed)
+        first = [r.t[np.flatnonzero(thr.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3] == 2)[0]]
+                 for thr in (off, bare, floored)]
+        assert first[2] == first[0]
+        late += first[1] > first[0]
+    assert late >= 1
+    # a faster relaxation at the start (lag above the floor): gated, no false alarm; without: one
+    r, c = _ramping_start(60, rate=30.0, start=-8.0)
+    assert off.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).first_time < 0.5
+    assert not floored.detect(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c, rearm=True).detected
+    assert DEFAULT_SETTLE_GATE_FLOOR > 0
 
 
 def test_fit_options_settle_gate_is_checked():
@@ -488,5 +552,10 @@ def test_fit_options_settle_gate_is_checked():
     for bad in (-0.5, float("inf"), float("nan")):
         with pytest.raises(InputError, match="settle_gate"):
             FitOptions(scheme="standstill", settle_gate=bad).check()
+        with pytest.raises(InputError, match="gate_floor_factor"):
+            FitOptions(scheme="standstill", gate_floor_factor=bad).check()
+    FitOptions(scheme="standstill", gate_floor_factor=4.0).check()
+    with pytest.raises(InputError, match="gate_floor_factor tune the standstill scheme"):
+        FitOptions(scheme="static", gate_floor_factor=4.0).check()
     with pytest.raises(InputError, match="settle_gate tune the standstill scheme"):
         FitOptions(scheme="friction-aware", settle_gate=0.5).check()

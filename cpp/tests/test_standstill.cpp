@@ -5,7 +5,8 @@
 // never at rest, the creep rule (a baseline is not captured while the arm still creeps; a
 // creep-free start and a config without creep velocities behave as before), the settle gate
 // (a baseline is not captured while the estimate still moves with qd = 0; a stable start and a
-// config without the gate behave as before), and no heap allocation in step().
+// config without the gate behave as before; its noise floor moves the last restart and lets a
+// noisy joint settle), and no heap allocation in step().
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -395,12 +396,87 @@ void test_settle_gate_off_is_the_old_detector() {
   }
 }
 
+// The settle gate's noise floor: threshold_i = max(settle_gate * rest_bound_i, floor_i).
+// (a) Joint 1 ramps as gate_tau (lag after the ramp 0.8 * 0.8^m N*m): the last gated sample, and
+// so settle_start, moves with the threshold max(0.5, floor_1), computed independently from the
+// low-pass recursion; a floor below 0.5 changes nothing, a floor above the largest lag (1.0)
+// never gates (capture at startup_time, mid-ramp, as without the gate).
+// (b) Joint 2 holds with alternating +-0.3 N*m noise (rest band 0.5: the gate 0.25 is below
+// the noise, so without a floor the timer restarts every sample and the baseline is never
+// captured); a floor of 0.6 N*m lets it settle at startup_time.
+void test_settle_gate_floor_moves_the_restart() {
+  const double inf = std::numeric_limits<double>::infinity();
+  for (double floor1 : {-1.0, 0.3, 0.6, 0.7, 1.0}) {  // -1: no floor vector
+    mbcd::StandstillConfig c = make_config();
+    c.settle_gate = 0.5;
+    if (floor1 >= 0) c.settle_gate_floor = Eigen::Vector2d(floor1, 0.0);
+    const double thr = std::max(0.5, floor1);
+    CHECK_NEAR(c.settle_gate_threshold(0), thr, 1e-12);
+    mbcd::StandstillDetector det(c);
+    double b = gate_tau(0.0);
+    int last_gated = 0;
+    for (int k = 1; k < 100; ++k) {
+      b += 0.2 * (gate_tau(k * kDt) - b);
+      if (std::abs(gate_tau(k * kDt) - b) > thr) last_gated = k;
+    }
+    Eigen::Vector2d x, qd = Eigen::Vector2d::Zero(), qdd = Eigen::Vector2d::Zero();
+    for (int k = 0; k <= 100; ++k) {
+      x << gate_tau(k * kDt), -3.0;
+      det.step(x, qd, qdd, k * kDt);
+    }
+    CHECK_NEAR(det.settle_start(), last_gated * kDt, 1e-9);
+    CHECK(det.mode() == StandstillMode::kRest);
+    if (floor1 == 0.6) CHECK(last_gated == 31);   // 0.8 * 0.8 = 0.64 > 0.6 > 0.512
+    if (floor1 == 0.7) CHECK(last_gated == 30);   // the last ramp sample only
+    if (floor1 == 1.0) CHECK(last_gated == 0);    // never gated
+    if (floor1 == 0.3) CHECK(last_gated == 32);   // as the floor-free gate (0.512 > 0.5)
+  }
+  mbcd::StandstillConfig noisy = make_config();
+  noisy.settle_gate = 0.5;
+  mbcd::StandstillConfig floored = noisy;
+  floored.settle_gate_floor = Eigen::Vector2d(0.0, 0.6);
+  CHECK_NEAR(floored.settle_gate_threshold(1), 0.6, 1e-12);
+  CHECK(noisy.settle_gate_threshold(1) == 0.25);
+  mbcd::StandstillDetector a(noisy), f(floored);
+  Eigen::Vector2d x, qd = Eigen::Vector2d::Zero(), qdd = Eigen::Vector2d::Zero();
+  for (int k = 0; k < 100; ++k) {
+    x << 7.0, -3.0 + (k % 2 ? 0.3 : -0.3);
+    a.step(x, qd, qdd, k * kDt);
+    f.step(x, qd, qdd, k * kDt);
+    if (k >= 21) CHECK(f.mode() == StandstillMode::kRest);
+    CHECK(a.mode() == StandstillMode::kSettling);
+  }
+  CHECK(f.settle_start() == 0.0);
+  // the floor is inert with the gate off; +inf turns the gate off for that joint
+  mbcd::StandstillConfig off = make_config();
+  off.settle_gate_floor = Eigen::Vector2d(0.6, 0.6);
+  CHECK(!off.uses_settle_gate() && off.settle_gate_threshold(0) == inf);
+  floored.settle_gate_floor = Eigen::Vector2d(inf, 0.0);
+  CHECK(floored.settle_gate_threshold(0) == inf);
+  // validation: size, sign, NaN
+  const std::vector<Eigen::VectorXd> bads = {Eigen::VectorXd(Eigen::Vector3d(0.1, 0.1, 0.1)),
+                                             Eigen::VectorXd(Eigen::Vector2d(-0.1, 0.1)),
+                                             Eigen::VectorXd::Constant(2, std::numeric_limits<double>::quiet_NaN())};
+  for (const Eigen::VectorXd& bad : bads) {
+    mbcd::StandstillConfig c = noisy;
+    c.settle_gate_floor = bad;
+    bool threw = false;
+    try {
+      mbcd::StandstillDetector det(c);
+    } catch (const std::invalid_argument&) {
+      threw = true;
+    }
+    CHECK(threw);
+  }
+}
+
 void test_no_allocation() {
   mbcd::StandstillConfig c = make_config();
   c.command_tolerance = Eigen::Vector2d(0.1, 0.1);
   c.drift_time = 3.0;
   c.creep_velocity = Eigen::Vector2d(3e-4, 3e-4);
   c.settle_gate = 0.5;
+  c.settle_gate_floor = Eigen::Vector2d(0.3, 0.1);
   mbcd::StandstillDetector det(c);
   Eigen::Vector2d x, qd, qdd(0.0, 0.0), cmd;
   const long long before = mbcd_test::allocations();
@@ -429,6 +505,7 @@ int main() {
   test_settle_gate_delays_capture();
   test_settle_gate_stable_start_unchanged();
   test_settle_gate_off_is_the_old_detector();
+  test_settle_gate_floor_moves_the_restart();
   test_no_allocation();
   return mbcd_test::finish("test_standstill");
 }

@@ -182,6 +182,8 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     if (f.count("creep_velocity")) c.creep_velocity = to_vector(one(f, "creep_velocity", path, N));
     // absent (a file written before the settle gate): 0, off
     if (f.count("settle_gate")) c.settle_gate = scalar(f, "settle_gate", path);
+    // absent (a file written before the noise floor, or the gate off): no floor
+    if (f.count("settle_gate_floor")) c.settle_gate_floor = to_vector(one(f, "settle_gate_floor", path, N));
   }
   try {
     c.validate();

@@ -62,6 +62,14 @@ void StandstillConfig::validate() const {
   require(drift_time > 0 && !std::isnan(drift_time), "drift_time must be > 0 s (+inf: no drift tracking)");
   require(drift_gate >= 0 && drift_gate <= 1, "drift_gate must be within [0, 1]");
   require(settle_gate >= 0 && !std::isnan(settle_gate), "settle_gate must be >= 0 (0 or +inf: off)");
+  require(settle_gate_floor.size() == 0 || settle_gate_floor.size() == n,
+          "settle_gate_floor has " + std::to_string(settle_gate_floor.size()) + " entries; expected 0 or " +
+              std::to_string(n));
+  for (int i = 0; i < settle_gate_floor.size(); ++i) {
+    require(settle_gate_floor[i] >= 0 && !std::isnan(settle_gate_floor[i]),
+            "settle_gate_floor of joint " + std::to_string(i + 1) + " is " + std::to_string(settle_gate_floor[i]) +
+                " N*m; expected >= 0 (+inf: gate off for that joint)");
+  }
   require(min_duration >= 1, "min_duration must be >= 1 sample");
 }
 
@@ -72,6 +80,12 @@ bool StandstillConfig::uses_creep() const noexcept {
 }
 
 bool StandstillConfig::uses_settle_gate() const noexcept { return settle_gate > 0 && std::isfinite(settle_gate); }
+
+double StandstillConfig::settle_gate_threshold(int i) const noexcept {
+  if (!uses_settle_gate()) return std::numeric_limits<double>::infinity();
+  const double g = settle_gate * rest_bound[i];  // inf for rest_bound inf: off
+  return settle_gate_floor.size() ? std::max(g, settle_gate_floor[i]) : g;
+}
 
 StandstillDetector::StandstillDetector(StandstillConfig config)
     : config_((config.validate(), std::move(config))),
@@ -155,11 +169,11 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
       }
     }
     // the estimate still moves away from its low-passed baseline (e.g. the holding current
-    // relaxing with qd = 0): not settled yet either
+    // relaxing with qd = 0): not settled yet either. The floor keeps the sensor noise alone
+    // from gating where the rest band is a few sigma of that noise.
     if (config_.uses_settle_gate()) {
       for (int i = 0; i < n; ++i) {
-        const double gate = config_.settle_gate * config_.rest_bound[i];  // inf for rest_bound inf: off
-        if (std::abs(tau_d[i] - baseline_[i]) > gate) {
+        if (std::abs(tau_d[i] - baseline_[i]) > config_.settle_gate_threshold(i)) {
           rest_start_ = t;
           break;
         }

@@ -61,12 +61,13 @@ void bind_standstill(nb::module_& m) {
       "settle_time s at rest (a push changes tau_d from its held value). Rest: every |qd| <= rest_velocity "
       "rad/s and the command within command_tolerance of its value at rest entry. While settling, any "
       "|qd_i| > creep_velocity_i (rad/s; None, 0 or inf: off) restarts the settle timer, and so does any "
-      "|tau_d_i - baseline_i| > settle_gate * rest_bound_i (0 or inf: off).")
+      "|tau_d_i - baseline_i| > max(settle_gate * rest_bound_i, settle_gate_floor_i) (settle_gate 0 or inf: "
+      "off; settle_gate_floor N*m, None: no floor).")
       .def("__init__",
            [](mbcd::StandstillDetector* self, const mbcd::TimeVaryingThresholdDetector& motion,
               const Eigen::VectorXd& rest_bound, double rest_velocity, const OptVec& command_tolerance,
               double settle_time, double startup_time, double baseline_time, double drift_time, double drift_gate, int min_duration,
-              const OptVec& creep_velocity, double settle_gate) {
+              const OptVec& creep_velocity, double settle_gate, const OptVec& settle_gate_floor) {
              mbcd::StandstillConfig c;
              c.motion = motion.config();
              c.rest_bound = rest_bound;
@@ -80,12 +81,13 @@ void bind_standstill(nb::module_& m) {
              c.min_duration = min_duration;
              if (creep_velocity) c.creep_velocity = *creep_velocity;
              c.settle_gate = settle_gate;
+             if (settle_gate_floor) c.settle_gate_floor = *settle_gate_floor;
              new (self) mbcd::StandstillDetector(std::move(c));
            },
            "motion"_a, "rest_bound"_a, "rest_velocity"_a = 0.01, "command_tolerance"_a = nb::none(),
            "settle_time"_a = 1.0, "startup_time"_a = -1.0, "baseline_time"_a = 0.05, "drift_time"_a = 1.0, "drift_gate"_a = 0.8,
            "min_duration"_a = 1, "creep_velocity"_a = nb::none(),
-           "settle_gate"_a = 0.0)
+           "settle_gate"_a = 0.0, "settle_gate_floor"_a = nb::none())
       .def("step",
            [](mbcd::StandstillDetector& d, const CVec& tau_d, const CVec& qd, const CVec& qdd, double t,
               const OptVec& command) {
@@ -114,6 +116,12 @@ void bind_standstill(nb::module_& m) {
       .def_prop_ro("uses_creep", [](const mbcd::StandstillDetector& d) { return d.config().uses_creep(); })
       .def_prop_ro("uses_settle_gate",
                    [](const mbcd::StandstillDetector& d) { return d.config().uses_settle_gate(); })
+      .def_prop_ro("settle_gate_floor",
+                   [](const mbcd::StandstillDetector& d) -> OptVec {
+                     if (!d.config().settle_gate_floor.size()) return std::nullopt;
+                     return Eigen::VectorXd(d.config().settle_gate_floor);
+                   },
+                   "N*m, the settle gate's least threshold per joint (None: no floor)")
       .def_prop_ro("uses_command", [](const mbcd::StandstillDetector& d) { return d.config().uses_command(); })
       .def("run",
            [](mbcd::StandstillDetector& d, const RowsIn& tau_d, const RowsIn& qd, const RowsIn& qdd,

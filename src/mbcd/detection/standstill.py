@@ -31,7 +31,17 @@ the ``baseline_time`` low-pass while settling, so this fires while the estimate 
 about ``settle_gate * rest_bound_i / baseline_time`` (N*m/s), e.g. a holding current that still
 relaxes at a log start with qd = 0, which the creep rule cannot see. Since the rest band depends
 on which samples are settled and the gate on the rest band, the fit runs twice: once without the
-gate, then with the gate scaled by the first pass's band.
+gate, then with the gate scaled by the first pass's band. The gate's threshold per joint is
+``max(settle_gate * rest_bound_i, settle_gate_floor_i)``: the noise floor
+``settle_gate_floor_i = gate_floor_factor * sigma_i`` (N*m) keeps white sensor noise from
+restarting the timer where the rest band is itself a few sigma of that noise (a virtual robot's:
+half its band is ~3 sigma), while a relaxing estimate still gates at half the band. sigma_i
+(:func:`rest_noise_sigma`) is the at-rest noise of the very quantity the gate compares, in the
+fit runs: tau_d_i minus its ``baseline_time`` low-pass (the settling baseline's recursion, run
+over the whole run), over the settled rest samples of the first, gate-free pass, pooled over
+the runs, as 1.4826 x its median absolute deviation about the median (robust: the few samples
+of a relaxation or a drift step hardly move it; for white noise it is the std). A floor of k
+sigma is then crossed by a settled arm's noise with the Gaussian tail probability of k sigma.
 
 The arm is at rest while every |qd_i| <= ``rest_velocity`` (rad/s) *and* the command is within
 ``command_tolerance`` of its value when the rest began. Whole-arm rest, not per joint: a
@@ -99,18 +109,27 @@ DEFAULT_DRIFT_GATE = 0.8
 #: below a creep of ~1e-3 rad/s. None or 0: off (the settle timer runs from the rest entry)
 DEFAULT_CREEP_FACTOR = 1.5
 #: settle gate in units of the rest band (0: off): while settling, |tau_d - b| beyond this
-#: fraction of the band restarts the settle timer. Half the band (the drift gate's "half-way to
-#: the bound" argument): a baseline captured while the estimate still moves away from its
-#: low-pass by more than half the band has spent half the band before the rest begins. Measured
-#: on the real UR10e (benchmarks/detection_real.py --settle-gate, momentum L=40 and 80): it
-#: removes push_pose_2's early event at both gains (L=40: push delays 84 10 20 44 20 34 ->
-#: 74 10 20 44 20 22 ms) without a leave-one-run-out false alarm; 0.25-0.75 do the same at
-#: L=40, 1.0 keeps the early event. Off by default all the same: on the virtual robots, whose
-#: rest bands are set by white sensor noise, half the band is ~3 sigma, so noise restarts the
-#: settle timer, and it costs a held-out false alarm on the UR10e (30 min, seed 1023 at 11.4 s;
-#: 0 without it) and raises the Panda's gentle still-arm median from 113 to 142 ms
-#: (benchmarks/detection.py); it is kept as an option (FitOptions.settle_gate)
-DEFAULT_SETTLE_GATE = 0.0
+#: fraction of the band (or the noise floor below, whichever is larger) restarts the settle timer.
+#: Half the band (the drift gate's "half-way to the bound" argument): a baseline captured while
+#: the estimate still moves away from its low-pass by more than half the band has spent half the
+#: band before the rest begins. Measured on the real UR10e (benchmarks/detection_real.py
+#: --settle-gate / --gate-floor, momentum L=40): it removes push_pose_2's early event (push
+#: delays 84 10 20 44 20 34 -> 74 10 20 44 20 22 ms) without a leave-one-run-out false alarm.
+#: Without the noise floor it did not generalise to the virtual robots (rest bands set by white
+#: sensor noise, half the band ~3 sigma: a held-out false alarm on the UR10e, the Panda's gentle
+#: still-arm median 113 -> 142 ms); with the floor it is the default
+DEFAULT_SETTLE_GATE = 0.5
+#: the settle gate's noise floor in units of the at-rest noise sigma_i of the gated quantity in
+#: the fit runs (:func:`rest_noise_sigma`): threshold_i = max(settle_gate * rest_bound_i,
+#: factor * sigma_i). Why 6: at 1 kHz one settle second on 7 joints is 7000 samples; white noise
+#: crosses 4 sigma ~0.4 times in them, 6 sigma ~1e-5 times. Measured: on the real UR10e k = 4 and
+#: 6 keep the gate's push_pose_2 delays (k = 8-10: push 1 74 -> 84 ms, k = 12: push 2's early
+#: event is back); on the virtual Panda k = 4 still costs (still-arm median 142 ms, held-out false
+#: alarms), k = 6 measures as the gate off (benchmarks/detection.py --settle-gate 0.5
+#: --gate-floor K). None or 0: no floor (the gate is settle_gate * rest_bound alone)
+DEFAULT_SETTLE_GATE_FLOOR = 6.0
+#: 1.4826 x MAD is sigma for Gaussian noise
+MAD_TO_SIGMA = 1.4826
 #: fit passes with the settle gate on: the first without it (the band is not known yet), then
 #: with the gate scaled by the previous pass's band
 SETTLE_GATE_PASSES = 2
@@ -241,6 +260,33 @@ def detection_friction_sign(kind: str, runs=None, commands=None, *, velocity=Non
     return {"friction_sign": kind, "friction_sign_velocity": [float(x) for x in v]}
 
 
+def gate_deviation(tau_d: np.ndarray, t: np.ndarray, baseline_time: float = DEFAULT_BASELINE_TIME) -> np.ndarray:
+    """tau_d - b (N, n) N*m with b the settling baseline's low-pass of the C++ detector
+    (b_k = b_{k-1} + a (tau_d_k - b_{k-1}), a = min(1, dt / baseline_time), dt the median sample
+    period, b_0 = tau_d_0), run over the whole run: the quantity the settle gate compares, once
+    the low-pass has forgotten the run's motion (>= 5 baseline_time s into a rest)."""
+    from scipy.signal import lfilter
+
+    x = np.atleast_2d(np.asarray(tau_d, float))
+    if x.shape[0] < 2:
+        return np.zeros_like(x)
+    a = min(1.0, float(np.median(np.diff(np.asarray(t, float)))) / baseline_time)
+    b, _ = lfilter([a], [1.0, a - 1.0], x, axis=0, zi=((1.0 - a) * x[0])[None, :])
+    return x - b
+
+
+def rest_noise_sigma(devs) -> np.ndarray:
+    """The at-rest noise sigma_i (n,) N*m from ``devs`` (list of (M_k, n) arrays, the settled
+    rest samples of :func:`gate_deviation` of each run): 1.4826 x the median absolute deviation
+    about the median, pooled over the runs (robust: the few samples of a relaxation after a stop
+    hardly move it; the std for white noise). NaN without samples."""
+    devs = [np.atleast_2d(d) for d in devs if np.size(d)]
+    if not devs:
+        return np.full(0, np.nan)
+    D = np.vstack(devs)
+    return MAD_TO_SIGMA * np.median(np.abs(D - np.median(D, axis=0)), axis=0)
+
+
 class NoRestError(FitError):
     """The fit runs do not hold still long enough for a rest band."""
 
@@ -290,7 +336,8 @@ class StandstillThresholds(_Base):
     ``settle_time``, ``baseline_time``, ``drift_time`` s; ``drift_gate`` (0..1);
     ``creep_velocity`` (n,) rad/s or None (off; 0 or inf: off for that joint): while settling,
     any |qd_i| above it restarts the settle timer; ``settle_gate`` (>= 0; 0 or inf: off): while
-    settling, any |tau_d_i - b_i| > settle_gate * rest_bound_i restarts it too."""
+    settling, any |tau_d_i - b_i| > max(settle_gate * rest_bound_i, settle_gate_floor_i) restarts
+    it too; ``settle_gate_floor`` (n,) N*m or None (no floor)."""
 
     motion: TimeVaryingThresholds
     rest_bound: np.ndarray
@@ -303,6 +350,7 @@ class StandstillThresholds(_Base):
     drift_gate: float = DEFAULT_DRIFT_GATE
     creep_velocity: np.ndarray | None = None
     settle_gate: float = 0.0
+    settle_gate_floor: np.ndarray | None = None
     margin: float = field(default=STANDSTILL_MARGIN, kw_only=True)
     type: ClassVar[str] = "standstill"
 
@@ -315,6 +363,8 @@ class StandstillThresholds(_Base):
             self.command_tolerance = np.asarray(self.command_tolerance, float).reshape(-1)
         if self.creep_velocity is not None:
             self.creep_velocity = np.asarray(self.creep_velocity, float).reshape(-1)
+        if self.settle_gate_floor is not None:
+            self.settle_gate_floor = np.asarray(self.settle_gate_floor, float).reshape(-1)
         try:
             self.detector()  # the C++ config validates every field and names the first problem
         except ValueError as exc:
@@ -347,6 +397,7 @@ class StandstillThresholds(_Base):
             reversal_velocity: float = DEFAULT_REVERSAL_VELOCITY, min_duration: int = 1,
             false_alarm_rate: float | None = None, rest_margin: float | None = None,
             creep_factor: float | None = DEFAULT_CREEP_FACTOR, settle_gate: float | None = DEFAULT_SETTLE_GATE,
+            gate_floor_factor: float | None = DEFAULT_SETTLE_GATE_FLOOR,
             settle_gate_passes: int = SETTLE_GATE_PASSES, model: dict | None = None,
             observer: dict | None = None, filter: dict | None = None) -> "StandstillThresholds":
         """Fit on collision-free runs (:class:`~mbcd.detection.thresholds.Run` with tau_d, t,
@@ -362,7 +413,9 @@ class StandstillThresholds(_Base):
         (default ``margin``). ``creep_factor``: the creep velocity in units of the settled
         arm's velocity-noise ceiling of the fit runs (:func:`creep_velocity_from_noise`; None
         or 0: no creep rule). ``settle_gate``: in units of the rest band (None or 0: off); fitted
-        in ``settle_gate_passes`` passes (module docstring). Raises FitError when the runs hold still for
+        in ``settle_gate_passes`` passes (module docstring), with the noise floor
+        ``gate_floor_factor`` x :func:`rest_noise_sigma` of the first pass (N*m; None or 0: no
+        floor; only with the gate on). Raises FitError when the runs hold still for
         less than 3 s in all (no rest band can be fitted)."""
         from .. import _core
 
@@ -387,17 +440,25 @@ class StandstillThresholds(_Base):
         if not (gate >= 0):
             raise InputError(f"settle_gate {settle_gate!r}; expected a number >= 0 (0: off)")
         gated = gate > 0 and math.isfinite(gate)
+        kf = float(gate_floor_factor or 0.0)
+        if not (kf >= 0 and math.isfinite(kf)):
+            raise InputError(f"gate_floor_factor {gate_floor_factor!r}; expected a finite number >= 0 (0: no floor)")
+        floor = None  # settle_gate_floor (n,) N*m from the first pass's at-rest noise
+        sigma = None
         passes = []  # rest_bound (n,) N*m after each gate pass
         gate_band = None  # the band the gate scales: none in the first pass
         tol = np.full(n, COMMAND_START_TOLERANCE) if has_cmd else None
         for p in range(max(2, int(settle_gate_passes)) if gated else 1):
             if p > 0:
                 gate_band = rest_bound.copy()
+                if p == 1:
+                    sigma = rest_noise_sigma(gdevs)
+                    floor = kf * sigma if kf > 0 and sigma.size == n and np.all(np.isfinite(sigma)) else None
             for _ in range(COMMAND_ITERATIONS if has_cmd else 1):
-                devs, cmd_dev, rest_s, used, dt = _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time,
+                devs, cmd_dev, rest_s, used, dt, gdevs = _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time,
                                                                    startup_time, baseline_time, drift_time, drift_gate,
                                                                    min_duration, creep, gate if p > 0 else 0.0,
-                                                                   gate_band)
+                                                                   gate_band, floor)
                 if rest_s < MIN_REST_SECONDS:
                     raise NoRestError(f"the fit runs hold still for {rest_s:.2f} s after settling ({settle_time:.3g} s at "
                                    f"rest, |qd| <= {rest_velocity:g} rad/s, command unchanged); expected at least "
@@ -430,9 +491,12 @@ class StandstillThresholds(_Base):
         if gated:
             info["settle_gate_band"] = gate_band.tolist()
             info["rest_bound_passes"] = passes
+            info["rest_noise_sigma"] = sigma.tolist()
+            info["gate_floor_factor"] = kf if floor is not None else None
         return cls(motion, rest_bound, rest_velocity=float(rest_velocity), command_tolerance=tol, creep_velocity=creep,
                    settle_time=float(settle_time), startup_time=float(startup_time), baseline_time=float(baseline_time), drift_time=float(drift_time),
-                   drift_gate=float(drift_gate), settle_gate=gate if gated else 0.0, margin=float(margin), min_duration=int(min_duration), model=model,
+                   drift_gate=float(drift_gate), settle_gate=gate if gated else 0.0,
+                   settle_gate_floor=floor if gated else None, margin=float(margin), min_duration=int(min_duration), model=model,
                    observer=observer, filter=filter, fit_info=info)
 
     # -- the C++ detector --------------------------------------------------------------
@@ -444,7 +508,8 @@ class StandstillThresholds(_Base):
             self.motion.detector(), self.rest_bound, rest_velocity=self.rest_velocity,
             command_tolerance=self.command_tolerance, settle_time=self.settle_time, startup_time=self.startup_time,
             baseline_time=self.baseline_time, drift_time=self.drift_time, drift_gate=self.drift_gate,
-            min_duration=self.min_duration, creep_velocity=self.creep_velocity, settle_gate=self.settle_gate)
+            min_duration=self.min_duration, creep_velocity=self.creep_velocity, settle_gate=self.settle_gate,
+            settle_gate_floor=self.settle_gate_floor)
 
     def _inputs(self, tau_d, t, qd, qdd, command, source):
         from .detector import _prepare
@@ -499,6 +564,8 @@ class StandstillThresholds(_Base):
             d["creep_velocity"] = [None if math.isinf(v) else float(v) for v in self.creep_velocity]
         if self.uses_settle_gate:  # absent: off (files written before the settle gate)
             d["settle_gate"] = float(self.settle_gate)
+            if self.settle_gate_floor is not None:  # absent: no floor (files written before it)
+                d["settle_gate_floor"] = [None if math.isinf(v) else float(v) for v in self.settle_gate_floor]
         return d
 
     @classmethod
@@ -515,20 +582,26 @@ class StandstillThresholds(_Base):
         creep = d.get("creep_velocity")
         if creep is not None:
             creep = [math.inf if v is None else v for v in creep]
+        floor = d.get("settle_gate_floor")
+        if floor is not None:
+            floor = [math.inf if v is None else v for v in floor]
         return cls(motion, d["rest_bound"], rest_velocity=d.get("rest_velocity", DEFAULT_REST_VELOCITY),
                    command_tolerance=d.get("command_tolerance"), settle_time=d["settle_time"],
                    startup_time=d.get("startup_time", -1.0),
                    baseline_time=d.get("baseline_time", DEFAULT_BASELINE_TIME),
                    drift_time=math.inf if drift is None else drift, drift_gate=d.get("drift_gate", DEFAULT_DRIFT_GATE),
-                   creep_velocity=creep, settle_gate=d.get("settle_gate") or 0.0, **common)
+                   creep_velocity=creep, settle_gate=d.get("settle_gate") or 0.0, settle_gate_floor=floor,
+                   **common)
 
 
 def _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time, startup_time, baseline_time, drift_time, drift_gate,
-                     min_duration, creep=None, settle_gate=0.0, gate_band=None):
+                     min_duration, creep=None, settle_gate=0.0, gate_band=None, gate_floor=None):
     """Trace every fit run with an unbounded rest band (but with ``settle_gate`` > 0, the gate
-    scaled by ``gate_band`` (n,) N*m, the band of the previous pass): the deviations tau_d - baseline of the
+    scaled by ``gate_band`` (n,) N*m, the band of the previous pass, with the noise floor
+    ``gate_floor`` (n,) N*m or None): the deviations tau_d - baseline of the
     settled rest samples of each run (list of (M_k, n), N*m), the largest command change seen
-    at rest (n,), the rest time (s), the runs that hold still and their median sample period (s)."""
+    at rest (n,), the rest time (s), the runs that hold still, their median sample period (s)
+    and the settled rest samples of :func:`gate_deviation` of each run (list of (M_k, n), N*m)."""
     from .. import _core
 
     n = motion.n_joints
@@ -538,26 +611,29 @@ def _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time, startup_
         # detector (the deviations stay within 1 / (1 + margin) of it, so it hardly closes)
         band = np.asarray(gate_band, float)
     else:
-        settle_gate = 0.0
+        settle_gate, gate_floor = 0.0, None
     probe = _core.StandstillDetector(motion.detector(), band, rest_velocity=rest_velocity,
                                      command_tolerance=tol, settle_time=settle_time, startup_time=startup_time,
                                      baseline_time=baseline_time,
                                      drift_time=drift_time, drift_gate=drift_gate, min_duration=min_duration,
-                                     creep_velocity=creep, settle_gate=settle_gate)
+                                     creep_velocity=creep, settle_gate=settle_gate, settle_gate_floor=gate_floor)
     devs, cmd_devs, rest_s, used, dts = [np.zeros((0, n))], [np.zeros((0, n))], 0.0, [], []
+    gdevs = []
     for r, c in zip(rs, cmds):
         _, _, b, mode = probe.trace(np.ascontiguousarray(r.tau_d), r.qd, r.qdd, r.t, c)
         rest = mode == _REST
         if rest.sum() < 2:
             continue
         devs.append(r.tau_d[rest] - b[rest])
+        gdevs.append(gate_deviation(r.tau_d, r.t, baseline_time)[rest])
         dts.append(float(np.median(np.diff(r.t))))
         rest_s += float(rest.sum()) * dts[-1]
         used.append(r.source)
         if c is not None:
             cmd_devs.append(_command_deviation(c, mode))
     cd = np.vstack(cmd_devs)
-    return devs, (cd.max(axis=0) if cd.size else np.zeros(n)), rest_s, used, (float(np.median(dts)) if dts else 0.0)
+    return (devs, (cd.max(axis=0) if cd.size else np.zeros(n)), rest_s, used, (float(np.median(dts)) if dts else 0.0),
+            gdevs)
 
 
 def _command_deviation(c: np.ndarray, mode: np.ndarray) -> np.ndarray:

@@ -55,6 +55,9 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
     settle_gate G            (>= 0; 0 or inf: off) while settling, any |tau_d_i - b_i| above
                              G * rest_bound_i restarts the settle timer (settled = the estimate
                              stopped changing); absent: off (files written before it read as before)
+    settle_gate_floor n      N*m (>= 0; inf: gate off for that joint), only with settle_gate: the
+                             gate's threshold is max(G * rest_bound_i, settle_gate_floor_i) (the
+                             at-rest noise floor); absent: no floor
     command_drive_gains n    N*m/A; present with command_tolerance: the command is
                              command_i = command_drive_gains_i * i_target_i (the log's target
                              motor current, A), N*m
@@ -269,11 +272,12 @@ def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, rev
 def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
                     rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
                     drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None,
-                    settle_gate: float = 0.0) -> list:
+                    settle_gate: float = 0.0, settle_gate_floor=None) -> list:
     """The checked rows of a ``standstill`` config (module docstring): the motion config as
     :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
     N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row);
-    ``settle_gate`` (0 or inf: off, no row)."""
+    ``settle_gate`` (0 or inf: off, no row); ``settle_gate_floor`` (n,) N*m or None (no floor:
+    no row; no row either while the gate is off)."""
     rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
@@ -290,6 +294,9 @@ def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_ve
     g = _scalar("settle_gate", settle_gate, path, lo=0.0, allow_inf=True)
     if 0.0 < g < math.inf:
         rows.append(("settle_gate", g))
+        if settle_gate_floor is not None:
+            rows.append(("settle_gate_floor", _vec("settle_gate_floor", settle_gate_floor, n, path, allow_inf=True,
+                                                   nonneg=True)))
     return rows
 
 
@@ -298,15 +305,17 @@ def write_standstill_file(path, lower0, upper0, upper_coef, lower_coef, *, rever
                           baseline_time: float, drift_time: float, drift_gate: float,
                           command_tolerance=None, command_drive_gains=None, min_duration: int = 1,
                           gain: Optional[float] = None, comments: Sequence[str] = (), overwrite: bool = False,
-                          creep_velocity=None, settle_gate: float = 0.0):
+                          creep_velocity=None, settle_gate: float = 0.0, settle_gate_floor=None):
     """Write a ``standstill`` config (:func:`standstill_rows`). ``command_tolerance`` (n,) N*m
     with ``command_drive_gains`` (n,) N*m/A, or both None (no command); ``creep_velocity`` (n,)
-    rad/s or None (no creep rule); ``settle_gate`` (0: off)."""
+    rad/s or None (no creep rule); ``settle_gate`` (0: off) and its ``settle_gate_floor`` (n,)
+    N*m or None (no floor)."""
     rows = standstill_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity=reversal_velocity,
                            rest_bound=rest_bound, rest_velocity=rest_velocity, settle_time=settle_time,
                            startup_time=startup_time, baseline_time=baseline_time, drift_time=drift_time,
                            drift_gate=drift_gate, command_tolerance=command_tolerance,
-                           creep_velocity=creep_velocity, settle_gate=settle_gate)
+                           creep_velocity=creep_velocity, settle_gate=settle_gate,
+                           settle_gate_floor=settle_gate_floor)
     return write_channel_file(path, ChannelRows("standstill", rows, min_duration, gain),
                               command_drive_gains=command_drive_gains, comments=comments, overwrite=overwrite)
 

@@ -157,7 +157,7 @@ def _channel_rows(thr, gain: float, name: str, path):
                                    startup_time=thr.startup_time, baseline_time=thr.baseline_time,
                                    drift_time=thr.drift_time, drift_gate=thr.drift_gate,
                                    command_tolerance=thr.command_tolerance, creep_velocity=thr.creep_velocity,
-                                   settle_gate=thr.settle_gate)
+                                   settle_gate=thr.settle_gate, settle_gate_floor=thr.settle_gate_floor)
     return ChannelRows(thr.type, rows, thr.min_duration, gain, name), kind
 
 

@@ -63,7 +63,9 @@ class FitOptions:
     rule, the baseline is captured settle_time s after the rest entry even while the arm creeps).
     ``settle_gate`` (standstill): while settling, |tau_d - baseline| beyond this fraction of the
     rest band restarts the settle timer (None: :data:`mbcd.detection.standstill.DEFAULT_SETTLE_GATE`;
-    0: off)."""
+    0: off); ``gate_floor_factor`` (standstill): the gate's noise floor in units of the fit runs'
+    at-rest noise sigma of tau_d (None: :data:`mbcd.detection.standstill.DEFAULT_SETTLE_GATE_FLOOR`;
+    0: no floor)."""
 
     scheme: str = DEFAULT_SCHEME
     margin: Optional[float] = None
@@ -75,6 +77,7 @@ class FitOptions:
     friction_sign_velocity: Optional[float] = None
     creep_factor: Optional[float] = None
     settle_gate: Optional[float] = None
+    gate_floor_factor: Optional[float] = None
 
     def check(self) -> None:
         from ..detection.standstill import DETECTION_FRICTION_SIGNS
@@ -90,6 +93,10 @@ class FitOptions:
             raise InputError(f"creep_factor {self.creep_factor!r}; expected a finite number >= 0 (0: no creep rule)")
         if self.settle_gate is not None and not (self.settle_gate >= 0 and np.isfinite(self.settle_gate)):
             raise InputError(f"settle_gate {self.settle_gate!r}; expected a finite number >= 0 (0: off)")
+        if self.gate_floor_factor is not None and not (self.gate_floor_factor >= 0
+                                                       and np.isfinite(self.gate_floor_factor)):
+            raise InputError(f"gate_floor_factor {self.gate_floor_factor!r}; expected a finite number >= 0 "
+                             "(0: no floor)")
         if self.false_alarm_rate is not None:
             if not (self.false_alarm_rate > 0 and np.isfinite(self.false_alarm_rate)):
                 raise InputError(f"--false-alarm-rate {self.false_alarm_rate!r}; expected a rate > 0 per hour")
@@ -98,7 +105,8 @@ class FitOptions:
                                  f"has no tail model); expected --scheme {', '.join(_RATE_SCHEMES)}, or --margin")
         if self.scheme not in ("standstill", "auto"):
             given = [o for o, v in (("--rest-velocity", self.rest_velocity), ("--settle-time", self.settle_time),
-                                    ("creep_factor", self.creep_factor), ("settle_gate", self.settle_gate))
+                                    ("creep_factor", self.creep_factor), ("settle_gate", self.settle_gate),
+                                    ("gate_floor_factor", self.gate_floor_factor))
                      if v is not None]
             if given:
                 raise InputError(f"{' and '.join(given)} tune the standstill scheme; expected --scheme standstill")
@@ -201,7 +209,8 @@ def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id
         kw.update({k: v for k, v in (("rest_velocity", options.rest_velocity),
                                       ("settle_time", options.settle_time),
                                       ("creep_factor", options.creep_factor),
-                                      ("settle_gate", options.settle_gate)) if v is not None})
+                                      ("settle_gate", options.settle_gate),
+                                      ("gate_floor_factor", options.gate_floor_factor)) if v is not None})
     if options.false_alarm_rate is not None:
         if not _accepts(fit, "false_alarm_rate"):
             raise InputError(f"--false-alarm-rate: this version of the {s} fit ({fit.__qualname__}) takes no "

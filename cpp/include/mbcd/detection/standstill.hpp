@@ -25,6 +25,11 @@
 //    timer too (b follows tau_d with baseline_time, so this fires while tau_d moves faster
 //    than about settle_gate * rest_bound_i / baseline_time, e.g. the holding current still
 //    relaxing at a log start with qd = 0, which the creep rule cannot see). Only while settling.
+//    The gate's threshold per joint is max(settle_gate * rest_bound_i, settle_gate_floor_i):
+//    the floor (N*m, e.g. k times the at-rest noise sigma of tau_d_i) keeps white sensor noise
+//    from restarting the timer where the rest band itself is set by that noise (half such a
+//    band is only ~3 sigma), while a relaxing estimate (a drift much larger than its noise)
+//    still gates at half the band.
 //  * at rest (settled): the band is the intersection of the motion bounds and
 //    [b_i - rest_bound_i, b_i + rest_bound_i]. The baseline tracks a slow drift
 //    (temperature, the holding controller) with time constant drift_time (s), but only
@@ -70,8 +75,11 @@ struct StandstillConfig {
   double baseline_time = 0.05;        ///< s, low-pass time constant of the baseline while settling (> 0)
   double drift_time = 1.0;            ///< s, baseline tracking at rest (+inf: no tracking; > 0)
   double drift_gate = 0.8;            ///< tracking only while |tau_d - b| < drift_gate * rest_bound (0..1)
-  double settle_gate = 0.0;           ///< while settling, |tau_d_i - b_i| > settle_gate * rest_bound_i restarts
-                                      ///< the settle timer (>= 0; 0 or +inf: off; joints with rest_bound inf: off)
+  double settle_gate = 0.0;           ///< while settling, |tau_d_i - b_i| > max(settle_gate * rest_bound_i,
+                                      ///< settle_gate_floor_i) restarts the settle timer (>= 0; 0 or +inf: off;
+                                      ///< joints with rest_bound inf: off)
+  Vector settle_gate_floor;           ///< N*m, n entries >= 0 (+inf: gate off for joint i), or empty: no floor.
+                                      ///< The least gate threshold per joint (only with the gate on)
   int min_duration = 1;               ///< consecutive samples beyond a bound before an event (>= 1)
 
   /// A standstill config that is never at rest: the time-varying detector itself.
@@ -83,6 +91,9 @@ struct StandstillConfig {
   bool uses_creep() const noexcept;
   /// True when the settle gate is on (settle_gate finite and > 0).
   bool uses_settle_gate() const noexcept;
+  /// N*m, the settle gate's threshold of joint i: max(settle_gate * rest_bound_i, settle_gate_floor_i)
+  /// (+inf when the gate is off).
+  double settle_gate_threshold(int i) const noexcept;
 };
 
 class StandstillDetector {
