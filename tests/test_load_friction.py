@@ -163,8 +163,8 @@ def test_identify_recovers_mu_on_the_gravity_joints(method):
 
 
 def test_no_term_where_the_data_have_none():
-    """A truth without the term: mu would only absorb noise (RMS gain < 2 %), so none is kept and
-    the model is the linear one."""
+    """A truth without the term: mu would only absorb noise (RMS gain < 2 %, threshold 10 %), so
+    none is kept and the model is the linear one."""
     log = _log_of(_robot(None, sign=SMOOTH), noise=0.2)
     model, _ = identify(ur10e(), log, method="ols", friction_sign="smooth", friction_sign_velocity=SMOOTH[1],
                         processing={"cutoff": 20.0})

@@ -63,7 +63,7 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     (0-based), by default on the joints whose gravity torque (with the description's masses)
     reaches 3x their fc (least squares)
     (:func:`~mbcd.identification.friction.load_friction_joints`), and kept where it lowers that
-    joint's residual by >= 2 % (:data:`~mbcd.identification.friction.LOAD_FRICTION_MIN_GAIN`);
+    joint's residual by >= 10 % (:data:`~mbcd.identification.friction.LOAD_FRICTION_MIN_GAIN`);
     stored in the model and in ``meta['load_friction']`` (with each joint's RMS gain)."""
     if method not in METHODS:
         raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")

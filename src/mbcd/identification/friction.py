@@ -259,9 +259,11 @@ def load_friction_joints(gravity, fc, ratio: float = LOAD_FRICTION_GRAVITY_RATIO
 
 
 #: a fitted mu_j is kept only where it lowers joint j's least-squares residual RMS by at least this
-#: fraction: the real UR10e's joints 2-3 gain 22-26 %; on the virtual robots, whose truth has no
-#: such term, mu absorbs noise and processing bias for < 1 % (Panda joints 5-6: 0.7 / 0.3 %)
-LOAD_FRICTION_MIN_GAIN = 0.02
+#: fraction (an effect size, not a significance test: a systematic bias is "significant" too):
+#: the real UR10e's joints 2-3 gain 22-26 %; on the virtual robots, whose truth has no such term,
+#: mu absorbs noise and the filtered Coulomb transients for up to 3.6 % (Panda joint 5, seed 11;
+#: 0.7 % seed 1)
+LOAD_FRICTION_MIN_GAIN = 0.10
 
 
 def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION_MAX,
