@@ -293,3 +293,52 @@ def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, t
     # a version-3 file takes each channel's gain: --gain is refused with a message
     p = monitor("hold3", "--gain", "30")
     assert p.returncode == 2 and "version-3" in p.stderr
+
+
+@needs_cmake
+def test_cpp_collision_monitor_carries_load_dependent_friction(examples, tmp_path):
+    """A model with load-dependent friction (mu |tau| s on joints 2-3, issue 14): `mbcd export-cpp`
+    writes its `load_friction` line, and the C++ program, whose observer evaluates the term at
+    the measured torque, gives the events of the Python path at the same samples on a moving,
+    pushed arm (static bounds: the term acts in motion only). The events differ from a model
+    without the term, so the line is not ignored."""
+    from mbcd import sim
+    from mbcd.detection import load_thresholds
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.io import read_log
+    from mbcd.observers import make_observer
+    from test_cli_detect import mbcd
+
+    nominal = ur10e()
+    truth = sim.default_truth(nominal)
+    mu = [0.0, 0.08, 0.06, 0.0, 0.0, 0.0]
+    for name, m in (("mu", mu), ("plain", None)):
+        IdentifiedModel.from_standard(nominal, truth.robot.parameters.vector, method="truth",
+                                      drive_gains=truth.drive_gains, friction_sign_velocity=truth.sign_velocity,
+                                      load_friction=m).to_json(tmp_path / f"{name}.json")
+    for name, seed, coll in (("free", 21, []), ("hit", 22, [sim.Push(t=3.0, link=3, force=60.0, rise=0.1)])):
+        write_log(sim.simulate(nominal, preset="ptp", duration=6.0, rate=500.0, seed=seed, collisions=coll).log,
+                  tmp_path / f"{name}.csv")
+    events = {}
+    for name in ("mu", "plain"):
+        d = tmp_path / name
+        d.mkdir()
+        mbcd("thresholds", "--model", tmp_path / f"{name}.json", "--gain", 30, "--scheme", "static", "--margin", 0.0,
+             "--data", tmp_path / "free.csv", "--out", d / "thr.json")
+        info = json.loads(mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
+                               "--out-dir", d, "--json").stdout)
+        assert ("load_friction 0.0 0.08 0.06" in Path(info["params"]).read_text()) == (name == "mu")
+        p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
+                            str(tmp_path / "hit.csv"), "--params", info["params"], "--gain", "30"],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        ev = _events(p.stdout)
+        im = IdentifiedModel.from_json(tmp_path / f"{name}.json")
+        hit = read_log(tmp_path / "hit.csv")
+        py = load_thresholds(d / "thr.json").detect(make_observer("momentum", im.robot(), gain=30.0).run(hit), hit.t,
+                                                    rearm=True)
+        assert ev and len(ev) == len(py.events), (name, ev, py.events)
+        for (t, _), e in zip(ev, py.events):
+            assert t == pytest.approx(e.time, abs=1e-6)
+        events[name] = ev
+    assert events["mu"] != events["plain"]

@@ -23,7 +23,8 @@
 //   14 numbers "Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo" (kg m^2, kg m, kg,
 //   kg m^2, N*m*s/rad, N*m, N*m; inertia about the joint frame origin), plus an optional
 //   line "sign_velocity V" (rad/s, smooth friction sign tanh(qd/V); 0 = exact sign) or
-//   "dead_band V" (sign 0 for |qd| < V). It replaces every parameter of the URDF. (An optional
+//   "dead_band V" (sign 0 for |qd| < V), and an optional "load_friction mu1 .. mun" (friction
+//   rising with the transmitted torque, mu |tau| s(qd)). It replaces every parameter of the URDF. (An optional
 //   Stribeck term of the identified model is not read: `mbcd export-cpp` refuses such a model.)
 // THRESHOLDS.txt: version 1, "lower l1 .. ln", "upper u1 .. un" (N*m) and optionally
 //   "min_duration K" (static bounds); or version 2 (`version 2`, a bare scheme keyword
@@ -300,6 +301,8 @@ int main(int argc, char** argv) {
       if (p.count("sign_velocity")) model.set_friction_sign_velocity(one(p, "sign_velocity", params_path, 1)[0]);
       if (p.count("dead_band"))
         model.set_friction_sign(mbcd::FrictionSign::dead_band, one(p, "dead_band", params_path, 1)[0]);
+      // friction rising with the transmitted torque, mu |tau| s(qd) (the observers use the measured tau)
+      if (p.count("load_friction")) model.set_load_friction(to_vector(one(p, "load_friction", params_path, n)));
     }
     const Channels ch = read_channels(thr_path, n);
     const int K = static_cast<int>(ch.configs.size());

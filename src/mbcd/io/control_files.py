@@ -8,7 +8,9 @@ bare ``KEY`` and no numbers; ``#`` starts a comment; blank lines are ignored. Nu
 C ``strtod``-readable, including ``inf`` (an unbounded value, where allowed below).
 
 Parameter file: an optional friction-sign line (``sign_velocity V``: smooth tanh(qd / V), V = 0
-the exact sign; or ``dead_band V``: 0 for |qd| < V, rad/s), then one line per joint of the 14
+the exact sign; or ``dead_band V``: 0 for |qd| < V, rad/s), an optional ``load_friction mu1..mun``
+line (the load-dependent Coulomb coefficients, dimensionless: friction gains mu |tau| s(qd)),
+then one line per joint of the 14
 eq. 3 values ``Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo`` (kg m^2, kg m, kg, kg m^2,
 N*m*s/rad, N*m, N*m; inertia about the joint frame origin).
 
@@ -115,8 +117,9 @@ def payload_comment(mass: float, com, n_joints: int) -> str:
 
 
 def write_parameter_file(path, standard, *, friction_sign: str = "smooth", sign_velocity: float = 0.0,
-                         comments: Sequence[str] = (), overwrite: bool = False):
-    """Write ``standard`` (14 n,) eq. 3 parameters and the friction sign to ``path``."""
+                         comments: Sequence[str] = (), overwrite: bool = False, load_friction=None):
+    """Write ``standard`` (14 n,) eq. 3 parameters, the friction sign and the optional
+    ``load_friction`` (n,) mu to ``path``."""
     pi = np.asarray(standard, float).reshape(-1)
     if pi.size == 0 or pi.size % 14 or not np.all(np.isfinite(pi)):
         raise InputError(f"{pi.size} standard parameters (or a non-finite one); expected 14 finite values per joint "
@@ -127,6 +130,12 @@ def write_parameter_file(path, standard, *, friction_sign: str = "smooth", sign_
     lines = [f"# {c}" for c in comments]
     lines += ["# Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo (eq. 3), one joint per line",
               f"{SIGN_KEYS[friction_sign]} {v!r}"]
+    if load_friction is not None:
+        mu = np.asarray(load_friction, float).reshape(-1)
+        if mu.size != pi.size // 14 or not np.all((mu >= 0) & (mu < 1)):
+            raise InputError(f"load_friction {mu.tolist()}; expected {pi.size // 14} coefficients, each 0 <= mu < 1",
+                             file=path)
+        lines.append(f"load_friction {_row(mu)}")
     lines += [_row(b) for b in pi.reshape(-1, 14)]
     return write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
 

@@ -133,7 +133,8 @@ def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path,
     im = ex.model
     note = [] if im.payload is None else [payload_comment(im.payload.mass, im.payload.com, im.n_joints)]
     write_parameter_file(params, im.loaded_standard, friction_sign=ex.friction_sign,
-                         sign_velocity=ex.sign_velocity, comments=[*comments, *note], overwrite=overwrite)
+                         sign_velocity=ex.sign_velocity, comments=[*comments, *note], overwrite=overwrite,
+                         load_friction=im.load_friction)
 
 
 def _channel_rows(thr, gain: float, name: str, path):
