@@ -32,9 +32,10 @@ pushes later (median 198-216 ms against 155) and raise false alarms (14-24 per h
 units of the rest band; 0: off) and noise floor (K x the at-rest sigma of the gated quantity; 0:
 none) instead of the library defaults (0.5 and 6). Standstill scheme, 30 min held-out (still /
 moving gentle medians ms, held-out false alarms at 1 kHz): gate off: UR10e 155 / 207, 0;
-Panda 113 / 138, 1. Gate 0.5, K = 4: UR10e 155 / 207, 0; Panda 142 / 138, 2. Gate 0.5, K = 6 (the
-default): see benchmarks/results/detection.json. Runs in /tmp while the identification code was
-being changed by others (README: which ran on which code).
+Panda 113 / 138, 1 (seed 1040). Gate 0.5, K = 0 (no floor; measured before the floor existed):
+UR10e 1 false alarm, Panda still 142. Gate 0.5, K = 4: UR10e 155 / 207, 0; Panda 142 / 138, 2.
+Gate 0.5, K = 6 (the default, benchmarks/results/detection.json): as the gate off on both robots
+(the same false alarm). The identification code was being changed by others during these runs.
 """
 from __future__ import annotations
 

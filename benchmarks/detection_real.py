@@ -46,7 +46,8 @@ reversal terms) bounds, for the momentum observer (L = 20 and 10 /s: time consta
 10 samples at 100 Hz), NDOB (beta = 20 /s) and the controller's estimate of eq. 38,
 K (i_target - i), fitted on the same rows.
 
-Result (benchmarks/results/detection_real.json): friction-aware bounds with the paper's
+Result (measured before identify fitted load-dependent friction by default; the current numbers
+are in benchmarks/results/detection_real.json and the README): friction-aware bounds with the paper's
 10 % margin give zero false alarms on the 3.4 min of held-out runs for every observer, with
 a mean band on those runs narrower than the static bounds with the cross-validated margin
 (momentum L = 20 /s: 24 38 13 4.1 4.1 2.9 N*m against 35 51 18 5.9 8.8 7.9). The
