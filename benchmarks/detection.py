@@ -35,7 +35,8 @@ moving gentle medians ms, held-out false alarms at 1 kHz): gate off: UR10e 155 /
 Panda 113 / 138, 1 (seed 1040). Gate 0.5, K = 0 (no floor; measured before the floor existed):
 UR10e 1 false alarm, Panda still 142. Gate 0.5, K = 4: UR10e 155 / 207, 0; Panda 142 / 138, 2.
 Gate 0.5, K = 6 (the default, benchmarks/results/detection.json): as the gate off on both robots
-(the same false alarm). The identification code was being changed by others during these runs.
+(the same false alarm); rerun on the later identification code, Panda gate off and K = 6 alike:
+113 / 135, no false alarm. The identification code was being changed by others during these runs.
 """
 from __future__ import annotations
 
