@@ -214,9 +214,11 @@ def load_runs(data: Path = DATA) -> dict:
     return out
 
 
-def identified_model(data: Path = DATA):
+def identified_model(data: Path = DATA, load_friction: bool = True):
+    """The default SDP model of ID_FILE (``load_friction=False``: eq. 1's friction only, the
+    model the paper's section 3.4 schemes were measured with before issue 14's second stop)."""
     log = read_ur31(data / ID_FILE, rows=ID_ROWS, drive_gains=K)
-    model, _ = identify(ur10e(), log, method="sdp", drive_gains=K)
+    model, _ = identify(ur10e(), log, method="sdp", drive_gains=K, load_friction=load_friction)
     return model
 
 
