@@ -181,6 +181,9 @@ def test_gravity_rule_and_explicit_joints():
     log = _log_of(_robot(), duration=10.0)
     model, _ = identify(ur10e(), log, method="ols", load_friction_joints=[1], processing={"cutoff": 20.0})
     assert model.meta["load_friction"]["joints"] == [2] and model.load_friction[2] == 0.0
+    # no joint asked for (or none passing the rule): no term, and no failure
+    none, _ = identify(ur10e(), log, method="ols", load_friction_joints=[], processing={"cutoff": 20.0})
+    assert none.load_friction is None and none.meta["load_friction"]["joints"] == []
 
 
 # ----------------------------------------------------------------------------- payload, JSON, hash

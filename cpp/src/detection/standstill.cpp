@@ -17,6 +17,16 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 void require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument("StandstillConfig: " + what);
 }
+
+// An optional per-joint vector: empty, or n entries >= 0 (NaN refused); `unit_note` follows the value.
+void require_optional_nonnegative(const Vector& v, int n, const std::string& name, const std::string& unit_note) {
+  require(v.size() == 0 || v.size() == n,
+          name + " has " + std::to_string(v.size()) + " entries; expected 0 or " + std::to_string(n));
+  for (int i = 0; i < v.size(); ++i) {
+    require(v[i] >= 0 && !std::isnan(v[i]),
+            name + " of joint " + std::to_string(i + 1) + " is " + std::to_string(v[i]) + " " + unit_note);
+  }
+}
 }  // namespace
 
 StandstillConfig StandstillConfig::from_time_varying(const TimeVaryingThresholdConfig& tv) {
@@ -48,28 +58,15 @@ void StandstillConfig::validate() const {
     require(command_tolerance[i] > 0 && !std::isnan(command_tolerance[i]),
             "command_tolerance of joint " + std::to_string(i + 1) + " must be > 0");
   }
-  require(creep_velocity.size() == 0 || creep_velocity.size() == n,
-          "creep_velocity has " + std::to_string(creep_velocity.size()) + " entries; expected 0 or " +
-              std::to_string(n));
-  for (int i = 0; i < creep_velocity.size(); ++i) {
-    require(creep_velocity[i] >= 0 && !std::isnan(creep_velocity[i]),
-            "creep_velocity of joint " + std::to_string(i + 1) + " is " + std::to_string(creep_velocity[i]) +
-                " rad/s; expected >= 0 (0 or +inf: off)");
-  }
+  require_optional_nonnegative(creep_velocity, n, "creep_velocity", "rad/s; expected >= 0 (0 or +inf: off)");
   require(std::isfinite(settle_time) && settle_time >= 0, "settle_time must be a finite number >= 0 s");
   require(std::isfinite(startup_time), "startup_time must be finite (s; < 0: settle_time)");
   require(std::isfinite(baseline_time) && baseline_time > 0, "baseline_time must be a finite number > 0 s");
   require(drift_time > 0 && !std::isnan(drift_time), "drift_time must be > 0 s (+inf: no drift tracking)");
   require(drift_gate >= 0 && drift_gate <= 1, "drift_gate must be within [0, 1]");
   require(settle_gate >= 0 && !std::isnan(settle_gate), "settle_gate must be >= 0 (0 or +inf: off)");
-  require(settle_gate_floor.size() == 0 || settle_gate_floor.size() == n,
-          "settle_gate_floor has " + std::to_string(settle_gate_floor.size()) + " entries; expected 0 or " +
-              std::to_string(n));
-  for (int i = 0; i < settle_gate_floor.size(); ++i) {
-    require(settle_gate_floor[i] >= 0 && !std::isnan(settle_gate_floor[i]),
-            "settle_gate_floor of joint " + std::to_string(i + 1) + " is " + std::to_string(settle_gate_floor[i]) +
-                " N*m; expected >= 0 (+inf: gate off for that joint)");
-  }
+  require_optional_nonnegative(settle_gate_floor, n, "settle_gate_floor",
+                               "N*m; expected >= 0 (+inf: gate off for that joint)");
   require(min_duration >= 1, "min_duration must be >= 1 sample");
 }
 

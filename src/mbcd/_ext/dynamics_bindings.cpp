@@ -293,33 +293,25 @@ void bind_dynamics(nb::module_& m) {
           });
         },
         "model"_a, "data"_a, "qd"_a);
-  m.def("friction_at_torque_batch",
-        [](const mbcd::Model& model, mbcd::Data& data, const RowsIn& qd, const RowsIn& tau) {
-          const std::size_t n = static_cast<std::size_t>(model.nv());
-          mbcd::py::same_rows(qd, tau, "qd", "tau");
-          auto T = mbcd::py::rows(tau, n, "tau");
-          Eigen::VectorXd ti(n);
-          return batch_vector(model, data, qd, [&](const Eigen::VectorXd& v, Eigen::Index k, Eigen::VectorXd& r) {
-            ti = T.row(k).transpose();
-            mbcd::friction(model, v, ti, r);
-          });
-        },
-        "model"_a, "data"_a, "qd"_a, "tau"_a);
-
-  auto two_arg = [&m](const char* name, auto fn) {
+  // A batch of fn(model, data, a_k, b_k, r) over two N x n row arrays named a and b.
+  auto two_arg = [&m](const char* name, auto fn, const char* a = "q", const char* b = "qd") {
     m.def(name,
-          [fn](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, const RowsIn& qd) {
+          [fn, a, b](const mbcd::Model& model, mbcd::Data& data, const RowsIn& q, const RowsIn& qd) {
             const std::size_t n = static_cast<std::size_t>(model.nv());
-            mbcd::py::same_rows(q, qd, "q", "qd");
-            auto QD = mbcd::py::rows(qd, n, "qd");
+            mbcd::py::same_rows(q, qd, a, b);
+            auto QD = mbcd::py::rows(qd, n, b);
             Eigen::VectorXd v(n);
             return batch_vector(model, data, q, [&](const Eigen::VectorXd& qi, Eigen::Index k, Eigen::VectorXd& r) {
               v = QD.row(k).transpose();
               fn(model, data, qi, v, r);
             });
           },
-          "model"_a, "data"_a, "q"_a, "qd"_a);
+          "model"_a, "data"_a, nb::arg(a), nb::arg(b));
   };
+  two_arg("friction_at_torque_batch",
+          [](const mbcd::Model& mo, mbcd::Data&, const Eigen::VectorXd& qd, const Eigen::VectorXd& tau,
+             Eigen::VectorXd& r) { mbcd::friction(mo, qd, tau, r); },
+          "qd", "tau");
   two_arg("momentum_batch", [](const mbcd::Model& mo, mbcd::Data& d, const Eigen::VectorXd& q,
                                const Eigen::VectorXd& qd, Eigen::VectorXd& r) { mbcd::momentum(mo, d, q, qd, r); });
   two_arg("coriolis_batch", [](const mbcd::Model& mo, mbcd::Data& d, const Eigen::VectorXd& q,

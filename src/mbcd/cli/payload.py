@@ -28,9 +28,9 @@ def payload(
     reference: Optional[List[str]] = typer.Option(
         None, "--reference", metavar="RUN", help="tare: an unloaded run of the same motion (FILE or FILE@A:B; "
         "repeat for several); the arm model's error along the payload's columns is fitted on it and removed"),
-    min_speed: float = typer.Option(
-        0.1, "--min-speed", metavar="RAD_S", help="leave out the rows of a joint slower than this (around its "
-        "velocity reversals, where the filtered acceleration is wrong); 0: every row"),
+    min_speed: Optional[float] = typer.Option(
+        None, "--min-speed", metavar="RAD_S", help="leave out the rows of a joint slower than this (around its "
+        "velocity reversals, where the filtered acceleration is wrong); default 0.1 (REVERSAL_SPEED), 0: every row"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:

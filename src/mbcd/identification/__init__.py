@@ -14,21 +14,12 @@ from .base_parameters import BaseParameters, compute_base_parameters
 from .covariance import hac_covariance
 from .estimation import Fit, check_excitation, lmi_min_eigenvalues, observation, ols, sdp, wls
 from .friction_sign import DEFAULT_SIGN_VELOCITY, friction_sign_setting, with_friction_sign
-from ..model.parameters import StandardParameters
 from .model import IdentifiedModel
 from .payload import PayloadFit, PayloadParameters, identify_payload
 from .processing import Segments, check_time_steps, lowpass, min_filter_samples, process, process_log, process_segments
 from .validation import ValidationResult, validate
 
 METHODS = ("ols", "wls", "sdp")
-
-
-def mu_term(mu, tau, sign) -> np.ndarray:
-    """mu |tau| s (N, n) N*m: the load-dependent friction at the measured joint torque tau (N*m)
-    with the model's sign s (0 where mu is None)."""
-    if mu is None:
-        return np.zeros_like(tau)
-    return mu * np.abs(tau) * sign
 
 
 def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", drive_gains=None,
@@ -62,7 +53,7 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     then the ``method`` fit on tau - mu |tau| s. mu is fitted on ``load_friction_joints``
     (0-based), by default on the joints whose gravity torque (with the description's masses)
     reaches 3x their fc (least squares)
-    (:func:`~mbcd.identification.friction.load_friction_joints`), and kept where it lowers that
+    (:func:`~mbcd.identification.friction.candidate_load_friction_joints`), and kept where it lowers that
     joint's residual by >= 10 % (:data:`~mbcd.identification.friction.LOAD_FRICTION_MIN_GAIN`);
     stored in the model and in ``meta['load_friction']`` (with each joint's RMS gain)."""
     if method not in METHODS:
@@ -114,24 +105,14 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
 
     mu = None
     if load_friction:
-        from .friction import fit_load_friction, model_sign
-        from .friction import load_friction_joints as auto_joints
+        from .friction import candidate_load_friction_joints, fit_load_friction, model_sign
 
         tau_m = T.reshape(-1, n)
         sgn = model_sign(r, np.vstack(Qd))
-        if load_friction_joints is None:
-            # the rule needs only the gravity load (the description's masses) and fc (a plain
-            # least-squares fit of the Coulomb base parameters, each its own column)
-            sc = np.linalg.norm(Wb, axis=0)
-            sc[sc == 0] = 1.0
-            Ws = Wb / sc  # scaled normal equations: ~10x faster than lstsq's SVD of the tall Wb
-            x0 = np.linalg.lstsq(Ws.T @ Ws, Ws.T @ T, rcond=None)[0] / sc
-            fc = np.array([x0[base.labels.index(f"fc_{j + 1}")] for j in range(n)])
-            js = auto_joints(r.gravity(np.vstack(Qs)), fc)
-        else:
-            js = [int(j) for j in load_friction_joints]
+        js = (candidate_load_friction_joints(r, base, Wb, T, np.vstack(Qs)) if load_friction_joints is None
+              else [int(j) for j in load_friction_joints])
         mu, gain = fit_load_friction(Wb, T, tau_m, sgn, js)
-        T = T - mu_term(mu, tau_m, sgn).reshape(-1)
+        T = T - (mu * np.abs(tau_m) * sgn).reshape(-1)
         attempt = {"mu": mu.tolist(), "joints": [j + 1 for j in js],
                    "rms_gain": [None if not np.isfinite(g) else float(g) for g in gain]}
         mu = mu if mu.any() else None  # none kept: the model has no load-dependent term
@@ -151,7 +132,6 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
                             friction_sign_velocity=v_sign, std=fit.std,
                             relative_std=fit.relative_std, method=method, meta=m, load_friction=mu)
     return model, fit
-
 
 
 __all__ = [

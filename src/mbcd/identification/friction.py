@@ -266,6 +266,19 @@ def load_friction_joints(gravity, fc, ratio: float = LOAD_FRICTION_GRAVITY_RATIO
 LOAD_FRICTION_MIN_GAIN = 0.10
 
 
+def candidate_load_friction_joints(robot, base, Wb, T, q, ratio: float = LOAD_FRICTION_GRAVITY_RATIO) -> list:
+    """:func:`load_friction_joints` of an identification: the gravity torque of ``robot`` (its
+    description's masses) over the fit's positions ``q`` (N, n) rad, and fc from a plain least
+    squares fit of eq. 5 (``Wb`` (N*n, r) on ``base``, ``T`` (N*n,) N*m; each fc_j is its own base
+    column). Scaled normal equations: ~10x faster than lstsq's SVD of the tall Wb."""
+    sc = np.linalg.norm(Wb, axis=0)
+    sc[sc == 0] = 1.0
+    Wn = Wb / sc
+    x = np.linalg.lstsq(Wn.T @ Wn, Wn.T @ T, rcond=None)[0] / sc
+    fc = [x[base.labels.index(f"fc_{j + 1}")] for j in range(robot.n_joints)]
+    return load_friction_joints(robot.gravity(q), fc, ratio)
+
+
 def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION_MAX,
                       min_gain: float = LOAD_FRICTION_MIN_GAIN) -> tuple[np.ndarray, np.ndarray]:
     """Per-joint load-dependent Coulomb coefficient mu (n,) (Model docs: F gains mu |tau| s(qd)).
@@ -283,10 +296,10 @@ def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION
     Wb, T = np.asarray(Wb, float), np.asarray(T, float).reshape(-1)
     tau, sign = np.atleast_2d(np.asarray(tau, float)), np.atleast_2d(np.asarray(sign, float))
     n = tau.shape[1]
-    mu = np.zeros(n)
+    mu, gain = np.zeros(n), np.full(n, np.nan)
     joints = list(joints)
     if not joints:
-        return mu
+        return mu, gain
     M = np.zeros((T.size, len(joints)))
     for c, j in enumerate(joints):
         M[j::n, c] = np.abs(tau[:, j]) * sign[:, j]
@@ -325,7 +338,6 @@ def fit_load_friction(Wb, T, tau, sign, joints, *, mu_max: float = LOAD_FRICTION
     base_rms = rms(solve(np.zeros(k, bool)))
     use = np.ones(k, bool)
     xs = solve(use)
-    gain = np.full(n, np.nan)
     gain[joints] = 1.0 - rms(xs)[joints] / np.maximum(base_rms[joints], 1e-300)
     weak = gain[joints] < min_gain
     if weak.any():

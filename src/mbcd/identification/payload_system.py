@@ -127,8 +127,8 @@ class PayloadSystem:
     """The linear system of the payload fit: ``Y`` (rows, 10) payload columns and ``y`` (rows,)
     measured minus arm torque (N*m), sample-major over ``joints`` (rows k*nj..k*nj+nj-1 are
     sample k), ``segments`` (samples per log), ``tau_arm`` / ``tau_meas`` (rows,) the arm
-    model's (with load-dependent friction: at the measured torque) and the measured torque, ``sign`` (rows,) the model's Coulomb sign s(qd),
-    ``velocity`` (rows,) qd of the row's joint (rad/s), ``sources`` (per-log provenance) and
+    model's (its friction at the measured torque) and the measured torque, ``sign`` (rows,) the
+    model's Coulomb sign s(qd), ``velocity`` (rows,) qd of the row's joint (rad/s), ``sources`` (per-log provenance) and
     ``keep`` (rows,) bool: the rows the fit uses (the others get weight 0; None: all)."""
 
     Y: np.ndarray
@@ -193,14 +193,10 @@ def payload_system(model, logs, *, static: bool = False, rows=None, joints=None,
         Y = Yf[:, :, o:o + 10][:, joints]
         fc = INDEX["fc"] + PARAMETERS_PER_JOINT * np.arange(n)  # row j, column fc_j: s(qd_j)
         sign = Yf[:, np.arange(n), fc]
-        if arm.load_friction is None:
-            tau_arm = arm.inverse_dynamics(pr.q, qd, qdd)
-        else:
-            # The load-dependent term at the measured torque, as the observers evaluate it: the
-            # payload then adds to the rest x of eq. 1, and the loaded model's inverse dynamics
-            # (x + Y_6 phi) / (1 - mu s sign) reproduces the fit.
-            tau_arm = (arm.rigid_body_torque(pr.q, qd, qdd) + arm.friction(qd)
-                       + arm.load_friction * np.abs(pr.tau) * sign)
+        # the arm's torque with the whole friction at the measured torque, as the observers evaluate
+        # it (the load-dependent term, if any): the payload then adds to the rest x of eq. 1, and the
+        # loaded model's inverse dynamics (x + Y_6 phi) / (1 - mu s sign) reproduces the fit
+        tau_arm = arm.rigid_body_torque(pr.q, qd, qdd) + arm.friction_at_torque(qd, pr.tau)
         Ys.append(Y.reshape(-1, 10))
         ta.append(tau_arm[:, joints].reshape(-1))
         tm.append(pr.tau[:, joints].reshape(-1))

@@ -51,16 +51,15 @@ def identify_payload_runs(model: Path, data: Sequence[str], *, out: Path, format
     to ``out`` (checked before the fit)."""
     from ..identification import identify_payload
     from ..identification.model import IdentifiedModel
+    from ..identification.payload import REVERSAL_SPEED
     from ..io.atomic import check_writable
     from .channels import read_runs
-
-    from ..identification.payload import REVERSAL_SPEED
 
     if weights not in WEIGHTS:
         raise InputError(f"--weights {weights!r}; expected one of {', '.join(WEIGHTS)}")
     if min_speed is not None and not (np.isfinite(min_speed) and min_speed >= 0):
         raise InputError(f"--min-speed {min_speed!r} rad/s; expected a finite speed >= 0 (0: every row)")
-    min_speed = REVERSAL_SPEED if min_speed is None else (float(min_speed) or None)
+    min_speed = REVERSAL_SPEED if min_speed is None else float(min_speed)  # 0: every row is kept
     if static and friction:
         raise InputError("--friction with --static: static holds do not excite the friction; expected one of them")
     check_writable(out, overwrite)  # fail before the fit, not after it
