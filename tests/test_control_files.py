@@ -13,8 +13,8 @@ from mbcd.errors import InputError
 from mbcd.identification import compute_base_parameters
 from mbcd.identification.model import IdentifiedModel
 from mbcd.io.control_files import (ChannelRows, read_channel_file, read_keyed_file, standstill_rows, static_rows,
-                                   write_multi_file, write_parameter_file, write_standstill_file,
-                                   write_threshold_file, write_time_varying_file)
+                                   write_channel_file, write_multi_file, write_parameter_file,
+                                   write_standstill_file, write_threshold_file, write_time_varying_file)
 from mbcd.robots import ur10e
 
 
@@ -252,3 +252,104 @@ def test_standstill_settle_gate_floor_row_round_trips_and_is_absent_without_gate
         thr = StandstillThresholds(motion, [0.7, 0.4], startup_time=0.225, settle_gate=0.5, settle_gate_floor=fl)
         rows = dict(_channel_rows(thr, 40.0, "momentum", tmp_path / "t.txt")[0].rows)
         assert (rows["settle_gate_floor"].tolist() == fl) if fl else "settle_gate_floor" not in rows
+
+
+def test_channel_pre_filter_rows_round_trip_and_bad_rows_name_the_line(tmp_path):
+    """A channel's optional pre-filter row (`low_pass F_CUT Q` / `band_pass F_LOW F_HIGH`, Hz) in
+    version 2 and 3 files: written with every digit, read back as the thresholds' filter spec,
+    absent for an unfiltered channel (the file reads as before); a row with the wrong count, two
+    filter rows in one channel, bad values or a row in the version-3 header refused naming the
+    file and the line."""
+    from mbcd.detection.bandpass import band_pass_spec, low_pass_spec
+    from mbcd.io.control_files import filter_row, filter_spec
+
+    lo, up = -np.arange(1.0, 7.0), np.arange(1.0, 7.0)
+    lp = filter_row(None, low_pass_spec(20.0))
+    assert lp == ("low_pass", (20.0, 0.7071067811865476))
+    bp = filter_row(None, band_pass_spec(1.5, 30.0))
+    assert bp == ("band_pass", (1.5, 30.0)) and filter_row(None, None) is None
+    # version 2: the row, then the same numbers back; the spec is the thresholds' own
+    f = tmp_path / "v2.txt"
+    write_channel_file(f, ChannelRows("static", static_rows(f, lo, up), 3, 30.0, filter=lp))
+    head, (block,) = read_channel_file(f)
+    assert head == {} and block["low_pass"] == [20.0, 0.7071067811865476] and "band_pass" not in block
+    assert filter_spec(block) == low_pass_spec(20.0)
+    assert block["lower"] == lo.tolist() and block["min_duration"] == [3.0]
+    # without the row: as before, no filter
+    write_threshold_file(tmp_path / "raw.txt", lo, up, 2, gain=30.0)
+    _, (raw,) = read_channel_file(tmp_path / "raw.txt")
+    assert filter_spec(raw) is None and not {"low_pass", "band_pass"} & set(raw)
+    # version 3: per channel, each with its own (or none)
+    chans = [ChannelRows("static", static_rows(None, lo, up), 1, 30.0, "raw"),
+             ChannelRows("static", static_rows(None, 2 * lo, 2 * up), 1, 30.0, "lp20", lp),
+             ChannelRows("static", static_rows(None, 3 * lo, 3 * up), 1, 5.0, "bp", bp)]
+    write_multi_file(tmp_path / "m.txt", chans)
+    head, blocks = read_channel_file(tmp_path / "m.txt")
+    assert head == {"version": [3.0], "channels": [3.0]}
+    assert [filter_spec(b) for b in blocks] == [None, low_pass_spec(20.0), band_pass_spec(1.5, 30.0)]
+    assert blocks[2]["band_pass"] == [1.5, 30.0] and blocks[2]["upper"] == (3 * up).tolist()
+    # writing a bad filter is refused before anything is written
+    for spec, needle in ((low_pass_spec(-1.0), "low_pass -1.0"), (band_pass_spec(30.0, 2.0), "0 < F_LOW < F_HIGH"),
+                         ({"kind": "high_pass", "f_cut": 5.0}, "'high_pass' filter")):
+        with pytest.raises(InputError, match=needle):
+            write_channel_file(tmp_path / "bad.txt", ChannelRows("static", static_rows(None, lo, up), 1, 30.0,
+                                                                filter=filter_row(tmp_path / "bad.txt", spec)))
+    assert not (tmp_path / "bad.txt").exists()
+    # bad rows in a file: named by file and line
+    text = (tmp_path / "m.txt").read_text().splitlines()
+    k = next(i for i, r in enumerate(text) if r.startswith("low_pass"))
+    cases = {"count": (k, "low_pass 20.0", r"row %d: 'low_pass' has 1 numbers; expected 2"),
+             "bpcount": (k, "band_pass 1.0 2.0 3.0", r"row %d: 'band_pass' has 3 numbers; expected 2"),
+             "both": (k + 1, "band_pass 1.0 30.0", r"row %d: a second filter row 'band_pass'"),
+             "order": (k, "band_pass 30.0 1.0", r"row %d: 'band_pass 30.0 1.0'; expected band_pass F_LOW F_HIGH"),
+             "header": (2, "low_pass 20.0 0.7", r"row %d: 'low_pass' before the first 'channel' line")}
+    for name, (at, row, msg) in cases.items():
+        lines = list(text)
+        if name in ("both", "header"):
+            lines.insert(at, row)
+        else:
+            lines[at] = row
+        bad = tmp_path / f"{name}.txt"
+        bad.write_text("\n".join(lines) + "\n")
+        with pytest.raises(InputError, match=f"{name}.txt: " + msg % (at + 1)):
+            read_channel_file(bad)
+
+
+def test_export_cpp_writes_the_pre_filter_rows_and_refuses_other_filter_kinds(tmp_path):
+    """export-cpp of thresholds fitted on a filtered estimate: a band-pass single channel and a
+    raw + 20 Hz low-pass pair are written with their rows (the spec read back is the stored
+    one, digit for digit); a filter kind the C++ biquads do not have is refused in one line
+    naming the channel and the kind, and nothing is written."""
+    from mbcd.detection.bandpass import band_pass_spec, low_pass_spec
+    from mbcd.detection.multi import MultiThresholds
+    from mbcd.io.control_files import filter_spec
+    from mbcd.workflow.controller import export_controller
+
+    r = ur10e()
+    pi = r.parameters.vector
+    b = compute_base_parameters(r)
+    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, method="nominal").to_json(tmp_path / "m.json")
+    rng = np.random.default_rng(1)
+    t = np.arange(2000) * 1e-3
+    runs = [(rng.normal(0, 0.3, (2000, 6)), t)]
+    ident = dict(model=model_identity("ur10e", pi), observer=observer_identity("momentum", {"gain": 30.0}))
+    bp = band_pass_spec(2.0, 40.0)
+    StaticThresholds.fit(runs, filter=bp, **ident).to_json(tmp_path / "bp.json")
+    raw = StaticThresholds.fit(runs, **ident)
+    lp = StaticThresholds.fit(runs, filter=low_pass_spec(20.0), **ident)
+    MultiThresholds([raw, lp], ["raw", "lp"]).to_json(tmp_path / "two.json")
+    out = export_controller(tmp_path / "m.json", tmp_path / "bp.json", tmp_path / "bp")
+    k = read_keyed_file(out.thresholds)
+    assert k["band_pass"] == [2.0, 40.0] and filter_spec(k) == bp and "low_pass" not in k
+    assert "band-passed 2..40 Hz" in out.thresholds.read_text()
+    out = export_controller(tmp_path / "m.json", tmp_path / "two.json", tmp_path / "two")
+    _, blocks = read_channel_file(out.thresholds)
+    assert [filter_spec(bl) for bl in blocks] == [None, low_pass_spec(20.0)]
+    assert blocks[1]["upper"] == lp.upper.tolist() and blocks[0]["upper"] == raw.upper.tolist()
+    hp = MultiThresholds([raw, StaticThresholds.fit(runs, filter={"kind": "high_pass", "f_cut": 5.0}, **ident)],
+                         ["raw", "hp"])
+    hp.to_json(tmp_path / "hp.json")
+    with pytest.raises(InputError, match=r"hp.json: channel 'hp': the pre-filter .*'high_pass'.*expected a low_pass "
+                                         r"or band_pass filter"):
+        export_controller(tmp_path / "m.json", tmp_path / "hp.json", tmp_path / "hp")
+    assert not (tmp_path / "hp").exists()

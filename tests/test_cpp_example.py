@@ -169,6 +169,8 @@ def test_cpp_collision_monitor_runs_standstill_bounds_like_python(examples, tmp_
     after the true onset, and a held-out hold gives no event."""
     from mbcd import sim
     from mbcd.detection import load_thresholds
+    from mbcd.detection.detector import detect_multi
+    from mbcd.detection.multi import channels_of
     from mbcd.detection.standstill import command_signal
     from mbcd.identification.model import IdentifiedModel
     from mbcd.io import read_log
@@ -207,8 +209,11 @@ def test_cpp_collision_monitor_runs_standstill_bounds_like_python(examples, tmp_
     im = IdentifiedModel.from_json(tmp_path / "model.json")
     hit = read_log(tmp_path / "hit.csv")
     qd, qdd = motion(hit)
-    py = thr.detect(make_observer("momentum", im.robot(), gain=30.0).run(hit), hit.t, qd=qd, qdd=qdd,
-                    command=command_signal(hit, im.drive_gains), rearm=True)
+    # the scheme may add a low-pass channel of the same observer (a multi file): each channel
+    # applies its own pre-filter in detect_multi, as the C++ program does with its row
+    tau_d = make_observer("momentum", im.robot(), gain=30.0).run(hit)
+    py = detect_multi([(c, tau_d) for c in channels_of(thr)], hit.t, qd=qd, qdd=qdd,
+                      command=command_signal(hit, im.drive_gains), rearm=True)
     ev = monitor("hit")
     onset = float(logs["hit"].t[np.flatnonzero(logs["hit"].collision)[0]])
     assert ev and py.events, "the push on the held arm was not detected"
@@ -227,9 +232,9 @@ def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, t
     moving run pushed, after the true onsets, and none on a held-out hold."""
     from mbcd import sim
     from mbcd.detection import load_thresholds
-    from mbcd.detection.multi import MultiThresholds
+    from mbcd.detection.multi import MultiThresholds, channels_of
     from mbcd.identification.model import IdentifiedModel
-    from mbcd.io.control_files import read_channel_file
+    from mbcd.io.control_files import filter_spec, read_channel_file
     from mbcd.workflow.channels import read_runs
     from mbcd.workflow.schemes import detect_log
     from test_cli_detect import mbcd
@@ -253,16 +258,20 @@ def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, t
          tmp_path / "ss.json")
     mbcd("thresholds", "--model", tmp_path / "model.json", "--gain", 5, "--scheme", "friction-aware", *data, "--out",
          tmp_path / "fa.json")
-    thr = MultiThresholds([load_thresholds(tmp_path / "ss.json"), load_thresholds(tmp_path / "fa.json")],
-                          ["momentum:gain=30 standstill", "momentum:gain=5 friction-aware"])
+    # the standstill fit may itself be two channels (raw + its low-pass): flattened here
+    ss = channels_of(load_thresholds(tmp_path / "ss.json"))
+    thr = MultiThresholds([*ss, load_thresholds(tmp_path / "fa.json")],
+                          [f"momentum:gain=30 standstill {k}" for k in range(len(ss))] +
+                          ["momentum:gain=5 friction-aware"])
     thr.to_json(tmp_path / "multi.json")
     info = json.loads(mbcd("export-cpp", "--model", tmp_path / "model.json", "--thresholds", tmp_path / "multi.json",
                            "--out-dir", tmp_path, "--json").stdout)
-    assert info["scheme"] == "multi" and info["gain"] == [30.0, 5.0] and "--gain" not in info["command"]
+    assert info["scheme"] == "multi" and info["gain"] == [30.0] * len(ss) + [5.0] and "--gain" not in info["command"]
     head, blocks = read_channel_file(info["thresholds"])
-    assert head["version"] == [3.0] and head["channels"] == [2.0] and len(head["command_drive_gains"]) == 6
-    assert [bl["momentum_gain"] for bl in blocks] == [[30.0], [5.0]]
-    assert "standstill" in blocks[0] and "time_varying" in blocks[1] and "command_tolerance" in blocks[0]
+    assert head["version"] == [3.0] and head["channels"] == [len(ss) + 1.0] and len(head["command_drive_gains"]) == 6
+    assert [bl["momentum_gain"] for bl in blocks] == [[30.0]] * len(ss) + [[5.0]]
+    assert "standstill" in blocks[0] and "time_varying" in blocks[-1] and "command_tolerance" in blocks[0]
+    assert [filter_spec(bl) for bl in blocks] == [c.filter or None for c in ss] + [None]
 
     def monitor(name, *extra):
         p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
@@ -342,3 +351,119 @@ def test_cpp_collision_monitor_carries_load_dependent_friction(examples, tmp_pat
             assert t == pytest.approx(e.time, abs=1e-6)
         events[name] = ev
     assert events["mu"] != events["plain"]
+
+
+@needs_cmake
+def test_cpp_collision_monitor_runs_a_low_pass_channel_like_python(examples, tmp_path):
+    """A pre-filtered channel in the C++ loop: two standstill-aware channels on the same momentum
+    observer (gain 30), one fitted on the raw estimate, one on its 20 Hz low-pass
+    (filter=low_pass_spec(20.0)), exported by `mbcd export-cpp` (the `low_pass` row). The C++
+    program (one BiquadFilter for the second channel, rate 1 / (t1 - t0)) gives exactly the events
+    of Python's detect_multi with rearm (time, channel fired first, first joint): on a fast
+    hard push the raw channel fires first, on a slow ramp push on a held arm the low-pass one
+    (its band is tighter: less noise), and the event's tau_d is the filtered estimate. No event
+    on a held-out hold; a rate that cannot carry the cut-off is refused naming the channel."""
+    from mbcd import sim
+    from mbcd.detection import Run, causal_acceleration, observer_identity
+    from mbcd.detection.bandpass import apply_filter, low_pass_spec
+    from mbcd.detection.detector import detect_multi
+    from mbcd.detection.multi import MultiThresholds
+    from mbcd.detection.standstill import StandstillThresholds, command_signal
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.io import read_log
+    from mbcd.io.control_files import filter_spec, read_channel_file
+    from mbcd.observers import make_observer
+    from test_cli_detect import mbcd
+
+    nominal = ur10e()
+    truth = sim.default_truth(nominal)
+    im = IdentifiedModel.from_standard(nominal, truth.robot.parameters.vector, method="truth",
+                                       drive_gains=truth.drive_gains, friction_sign_velocity=truth.sign_velocity)
+    im.to_json(tmp_path / "model.json")
+    runs = {"free": ("ptp", 11, 10.0, []), "hold1": ("hold", 12, 6.0, []), "hold2": ("hold", 13, 6.0, []),
+            "hold3": ("hold", 14, 6.0, []),
+            "fast": ("hold", 17, 6.0, [sim.Push(t=4.0, link=4, force=60.0, rise=0.01)]),
+            "ramp": ("hold", 16, 6.0, [sim.Push(t=3.0, link=4, force=15.0, rise=2.5)])}
+    logs, onsets = {}, {}
+    for name, (preset, seed, duration, coll) in runs.items():
+        log = sim.simulate(nominal, preset=preset, duration=duration, rate=500.0, seed=seed, collisions=coll).log
+        if coll:
+            onsets[name] = float(log.t[np.flatnonzero(log.collision)[0]])
+        write_log(log, tmp_path / f"{name}.csv")
+        logs[name] = read_log(tmp_path / f"{name}.csv")  # the values the C++ program reads
+
+    obs = make_observer("momentum", im.robot(), gain=30.0)
+    spec = low_pass_spec(20.0)
+    K = np.asarray(im.drive_gains, float)
+
+    def signals(log):
+        x = obs.run(log)
+        return x, apply_filter(x, log.t, spec), causal_acceleration(log.t, log.qd)
+
+    raw_runs, lp_runs, cmds = [], [], []
+    for name in ("free", "hold1", "hold2"):
+        x, y, qdd = signals(logs[name])
+        raw_runs.append(Run(x, logs[name].t, logs[name].qd, qdd))
+        lp_runs.append(Run(y, logs[name].t, logs[name].qd, qdd))
+        cmds.append(command_signal(logs[name], K))
+    ident = dict(model={"robot": im.robot_name, "parameters_hash": im.arm_parameters_hash()},
+                 observer=observer_identity("momentum", {"gain": 30.0}))
+    fc = im.friction["fc"]
+    raw = StandstillThresholds.fit(raw_runs, fc, commands=cmds, settling_time=obs.settling_time, **ident)
+    # the filter's start-up transient (5 Q / (pi f_cut)) comes on top of the observer's
+    lp = StandstillThresholds.fit(lp_runs, fc, commands=cmds, filter=spec,
+                                  settling_time=obs.settling_time + 5 * spec["q"] / (np.pi * 20.0), **ident)
+    assert np.all(lp.rest_bound < raw.rest_bound)  # the low-pass removes noise: a tighter rest band
+    MultiThresholds([raw, lp], ["momentum:gain=30", "momentum:gain=30 low-pass 20 Hz"]).to_json(tmp_path / "m.json")
+    info = json.loads(mbcd("export-cpp", "--model", tmp_path / "model.json", "--thresholds", tmp_path / "m.json",
+                           "--out-dir", tmp_path, "--json").stdout)
+    head, blocks = read_channel_file(info["thresholds"])
+    assert head["channels"] == [2.0] and [filter_spec(b) for b in blocks] == [None, spec]
+    assert blocks[1]["low_pass"] == [20.0, 0.7071067811865476]
+
+    def monitor(name, *extra):
+        return subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
+                               str(tmp_path / f"{name}.csv"), "--params", info["params"], *extra],
+                              capture_output=True, text=True, timeout=120)
+
+    def parsed(stdout):
+        out = []
+        for line in stdout.splitlines():
+            if line.startswith("event "):
+                kv = dict(item.split("=", 1) for item in line.split()[1:])
+                out.append((float(kv["t"]), int(kv["sample"]), int(kv["channel"]), int(kv["first_joint"]),
+                            np.array(kv["tau_d"].split(","), float)))
+        return out
+
+    first_channel = {}
+    for name in ("fast", "ramp"):
+        log = logs[name]
+        x, y, qdd = signals(log)
+        py = detect_multi([(raw, x), (lp, x)], log.t, qd=log.qd, qdd=qdd, command=command_signal(log, K), rearm=True)
+        p = monitor(name)
+        assert p.returncode == 0, p.stderr
+        ev = parsed(p.stdout)
+        assert len(_events(p.stdout)) == len(ev)
+        assert ev and py.events, f"the push of {name} was not detected"
+        assert onsets[name] < ev[0][0] < onsets[name] + 1.0
+        assert [e[0] for e in ev] == pytest.approx([e.time for e in py.events], abs=1e-6), (name, ev, py.events)
+        assert [e[2] for e in ev] == [e.channel for e in py.events]
+        assert [e[3] for e in ev] == [e.first_joint + 1 for e in py.events]
+        for t_ev, k, c, _, tau_d in ev:  # what the firing channel's bounds saw, printed with 3 decimals
+            assert log.t[k] == pytest.approx(t_ev, abs=1e-6)
+            np.testing.assert_allclose(tau_d, (x, y)[c][k], atol=6e-4)
+        first_channel[name] = ev[0][2]
+        # the rate given on the command line (the log's own) changes nothing
+        assert [e[:4] for e in parsed(monitor(name, "--rate", "500").stdout)] == [e[:4] for e in ev]
+    assert first_channel == {"fast": 0, "ramp": 1}
+    # the ramp's first event is the filtered channel's: its printed estimate is not the raw one
+    x, y, _ = signals(logs["ramp"])
+    k = parsed(monitor("ramp").stdout)[0][1]
+    assert np.abs(x[k] - y[k]).max() > 5e-3
+    p = monitor("hold3")
+    assert p.returncode == 0 and _events(p.stdout) == []
+    # a rate the 20 Hz cut-off does not fit under (Nyquist 15 Hz), and a non-positive one
+    p = monitor("hold3", "--rate", "30")
+    assert p.returncode == 2 and "channel 2" in p.stderr and "low_pass cut-off 20" in p.stderr, p.stderr
+    p = monitor("hold3", "--rate", "0")
+    assert p.returncode == 2 and "--rate" in p.stderr and "> 0 Hz" in p.stderr, p.stderr

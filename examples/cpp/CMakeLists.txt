@@ -2,7 +2,7 @@
 #   cmake -S examples/cpp -B build/example \
 #     -DCMAKE_PREFIX_PATH="$(python -m mbcd.cmake_prefix);$(python -m cmeel cmake)"
 #   cmake --build build/example && build/example/torque_residual ur10e.urdf run.csv
-#   build/example/collision_monitor ur10e.urdf thresholds.txt run.csv [--params params.txt] [--gain 30]
+#   build/example/collision_monitor ur10e.urdf thresholds.txt run.csv [--params params.txt] [--gain 30] [--rate 1000]
 cmake_minimum_required(VERSION 3.20)
 project(mbcd_example LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)

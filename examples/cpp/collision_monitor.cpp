@@ -3,18 +3,21 @@
 // For every row of a log in mbcd's CSV format (header t,q1..qn,qd1..qn,tau1..taun,...;
 // '#' lines before the header are skipped) the program calls, exactly once per sample and
 // with no allocation inside the loop, the step() of one momentum observer (paper eq. 25) per
-// detection channel and the step() of one mbcd::MultiDetector that fuses the channels by OR
-// (section 3.4; each channel static, time-varying / friction-aware or standstill-aware: all
-// are standstill detectors, a static or time-varying one never at rest). One line per event:
+// detection channel, the step() of that channel's pre-filter if it has one (a low-pass or
+// band-pass mbcd::BiquadFilter of the estimate, built before the loop) and the step() of one
+// mbcd::MultiDetector that fuses the channels by OR (section 3.4; each channel static,
+// time-varying / friction-aware or standstill-aware: all are standstill detectors, a static
+// or time-varying one never at rest). One line per event:
 //
 //   event t=6.052000 sample=6052 channel=0 first_joint=1 joints=1,2 tau_d=61.2,-7.9,...
 //
-// (channel: 0-based, the channel that fired first; tau_d: that channel's estimate.) After an
+// (channel: 0-based, the channel that fired first; tau_d: that channel's estimate as its
+// bounds saw it, i.e. after its pre-filter when it has one.) After an
 // event the detector re-arms once no channel has a joint beyond its bounds (so each
 // excursion is one event, however many channels see it; a real controller would stop the
 // robot instead). The last line is "summary samples=N events=K".
 //
-//   collision_monitor ROBOT.urdf THRESHOLDS.txt RUN.csv [--params PARAMS.txt] [--gain L]
+//   collision_monitor ROBOT.urdf THRESHOLDS.txt RUN.csv [--params PARAMS.txt] [--gain L] [--rate HZ]
 //
 // ROBOT.urdf: kinematics and inertial parameters (e.g. the copy `mbcd export-urdf` writes
 //   with the identified link inertias). A URDF has no rotor inertia or friction, so the
@@ -34,8 +37,16 @@
 //   momentum_gain). A file whose standstill channel has command_tolerance also reads the
 //   log's i_target1..n columns (A): the command is command_drive_gains_i * i_target_i (N*m).
 //   qdd for time-varying bounds is the backward difference of qd (as mbcd's causal_acceleration).
+//   A channel (version 2: the file; version 3: a block) may have one pre-filter row,
+//   "low_pass F_CUT Q" (Hz, quality factor) or "band_pass F_LOW F_HIGH" (Hz): its bounds
+//   apply to its estimate after that causal biquad (first sample: steady state), as
+//   mbcd's thresholds with a `filter` do in Python.
 // --gain L: momentum observer gain, 1/s, all joints, of a one-channel file (default: the
 //   file's momentum_gain, else 30); a version-3 file takes each channel's momentum_gain.
+// --rate HZ: the sample rate the pre-filters are designed for (default: 1 / (t1 - t0) of the
+//   log's first two samples; the filters assume uniform sampling, as Python's 1 / median dt).
+//   Needs > 0, and a low-pass cut-off or a band-pass F_HIGH below HZ / 2 (else exit 2 naming
+//   the channel). Not used by a file without pre-filters.
 // '#' starts a comment in both text files. Exit code 2 with a message on bad input.
 //
 // Both files from the JSON that `mbcd identify` and `mbcd thresholds --observer momentum`
@@ -43,6 +54,7 @@
 // momentum:gain=30; the command prints the line to run):
 //   mbcd export-cpp --model model.json --thresholds thr.json --out-dir DIR
 //     -> DIR/params.txt, DIR/thresholds.txt
+#include <mbcd/detection/filter.hpp>
 #include <mbcd/detection/multi.hpp>
 #include <mbcd/detection/standstill.hpp>
 #include <mbcd/detection/threshold.hpp>
@@ -57,6 +69,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -194,12 +207,51 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
   return c;
 }
 
-// The channels of a thresholds file of any version: per channel the detector config and the
-// momentum gain (1/s; NaN: not in the file), and the drive gains of the command (N*m/A; empty:
-// no command).
+// A channel's pre-filter row: "low_pass F_CUT Q" or "band_pass F_LOW F_HIGH" (Hz; Q
+// dimensionless). The sample rate is only known from the log, so the BiquadConfig is made later.
+struct FilterRow {
+  mbcd::FilterKind kind;
+  double a, b;  // low-pass: f_cut, q; band-pass: f_low, f_high
+  std::string where;
+
+  // The config at sample_rate (Hz); BadInput naming the channel if the rate cannot carry it.
+  mbcd::BiquadConfig config(double sample_rate) const {
+    const bool low = kind == mbcd::FilterKind::kLowPass;
+    const double top = low ? a : b;  // the highest frequency of the design, Hz
+    if (!(top < 0.5 * sample_rate))
+      throw BadInput(where + ": " + (low ? "low_pass cut-off " : "band_pass F_HIGH ") + std::to_string(top) +
+                     " Hz is not below rate / 2 = " + std::to_string(0.5 * sample_rate) + " Hz (sample rate " +
+                     std::to_string(sample_rate) + " Hz); expected a faster log, or a --rate that is the log's");
+    try {
+      return low ? mbcd::BiquadConfig::low_pass(a, sample_rate, b) : mbcd::BiquadConfig::band_pass(a, b, sample_rate);
+    } catch (const std::invalid_argument& e) {
+      throw BadInput(where + ": " + e.what());
+    }
+  }
+};
+
+// The optional pre-filter row of one channel's keys (at most one of the two).
+std::optional<FilterRow> filter_row(const Keyed& f, const std::string& where) {
+  const std::size_t lp = f.count("low_pass"), bp = f.count("band_pass");
+  if (lp + bp == 0) return std::nullopt;
+  if (lp + bp > 1)
+    throw BadInput(where + ": " + std::to_string(lp + bp) + " filter rows; expected at most one low_pass or band_pass");
+  const bool low = lp == 1;
+  const auto v = one(f, low ? "low_pass" : "band_pass", where, 2);
+  const bool ok = std::isfinite(v[0]) && std::isfinite(v[1]) && v[0] > 0 && v[1] > 0 && (low || v[0] < v[1]);
+  if (!ok)
+    throw BadInput(where + (low ? ": low_pass F_CUT Q; expected F_CUT > 0 Hz and Q > 0"
+                                : ": band_pass F_LOW F_HIGH; expected 0 < F_LOW < F_HIGH Hz"));
+  return FilterRow{low ? mbcd::FilterKind::kLowPass : mbcd::FilterKind::kBandPass, v[0], v[1], where};
+}
+
+// The channels of a thresholds file of any version: per channel the detector config, the
+// momentum gain (1/s; NaN: not in the file) and the pre-filter (none: the raw estimate), and
+// the drive gains of the command (N*m/A; empty: no command).
 struct Channels {
   std::vector<mbcd::StandstillConfig> configs;
   std::vector<double> gains;
+  std::vector<std::optional<FilterRow>> filters;
   mbcd::Vector command_gain;
   int version = 1;
 };
@@ -215,6 +267,7 @@ Channels read_channels(const std::string& path, int n) {
     out.configs.push_back(detector_config(f, where, n, out.version >= 2));
     out.gains.push_back(f.count("momentum_gain") ? scalar(f, "momentum_gain", where)
                                                  : std::numeric_limits<double>::quiet_NaN());
+    out.filters.push_back(filter_row(f, where));
   };
   bool uses_command = false;
   if (out.version < 3) {
@@ -229,6 +282,8 @@ Channels read_channels(const std::string& path, int n) {
   auto it = lines.begin();
   while (it != lines.end() && it->key != "channel") ++it;
   const Keyed head = keyed(lines.begin(), it);
+  if (head.count("low_pass") || head.count("band_pass"))
+    throw BadInput(path + ": a low_pass / band_pass row before the first 'channel' line; expected it in a channel's block");
   const int K = static_cast<int>(scalar(head, "channels", path));
   for (int k = 1; it != lines.end(); ++k) {
     if (it->v.size() != 1 || it->v[0] != k)
@@ -260,9 +315,27 @@ int main(int argc, char** argv) {
   std::string params_path;
   double gain = 30.0;
   bool gain_given = false;
+  double rate = 0.0;  // Hz; 0: from the log's first two samples
+  bool rate_given = false;
+  const char* usage = " ROBOT.urdf THRESHOLDS.txt RUN.csv [--params PARAMS.txt] [--gain L] [--rate HZ]\n";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if ((a == "--params" || a == "--gain") && i + 1 < argc) {
+    if (a == "--rate" && i + 1 < argc) {
+      rate_given = true;
+      const std::string v = argv[++i];
+      try {
+        std::size_t used = 0;
+        rate = std::stod(v, &used);
+        if (used != v.size()) throw std::invalid_argument(v);
+      } catch (const std::exception&) {
+        std::cerr << "--rate '" << v << "' is not a number (Hz)\n";
+        return 2;
+      }
+      if (!(rate > 0) || !std::isfinite(rate)) {
+        std::cerr << "--rate " << v << ": expected a sample rate > 0 Hz\n";
+        return 2;
+      }
+    } else if ((a == "--params" || a == "--gain") && i + 1 < argc) {
       (a == "--params" ? params_path : pos.emplace_back()) = argv[++i];
       if (a == "--gain") {
         gain_given = true;
@@ -279,7 +352,7 @@ int main(int argc, char** argv) {
     }
   }
   if (pos.size() != 3) {
-    std::cerr << "usage: " << argv[0] << " ROBOT.urdf THRESHOLDS.txt RUN.csv [--params PARAMS.txt] [--gain L]\n";
+    std::cerr << "usage: " << argv[0] << usage;
     return 2;
   }
   const std::string& urdf = pos[0];
@@ -345,6 +418,39 @@ int main(int argc, char** argv) {
     }
     const int ct = col("t");
 
+    // ---- the pre-filters (allocated here, before the loop): they need the sample rate, by
+    // default 1 / (t1 - t0) of the first two data rows (read, then the stream is rewound)
+    std::vector<std::unique_ptr<mbcd::BiquadFilter>> filters(static_cast<std::size_t>(K));  // null: raw estimate
+    bool any_filter = false;
+    for (const auto& f : ch.filters) any_filter = any_filter || f.has_value();
+    if (any_filter && !rate_given) {
+      const std::streampos data = in.tellg();
+      double t01[2];
+      int got = 0;
+      for (long no = line_no; got < 2 && std::getline(in, line);) {
+        ++no;
+        std::stringstream ss(line);
+        std::string c;
+        int j = 0;
+        for (; j <= ct && std::getline(ss, c, ','); ++j) {}
+        char* end = nullptr;
+        t01[got] = j > ct ? std::strtod(c.c_str(), &end) : 0.0;
+        if (j <= ct || end == c.c_str() || !std::isfinite(t01[got]))
+          throw BadInput(csv + ":" + std::to_string(no) + ": column 't' is '" + c + "'; expected a finite number");
+        ++got;
+      }
+      if (got < 2) throw BadInput(csv + ": fewer than 2 samples; a pre-filter needs the sample rate (give --rate)");
+      rate = 1.0 / (t01[1] - t01[0]);
+      if (!(rate > 0) || !std::isfinite(rate))
+        throw BadInput(csv + ": the first two samples give t1 - t0 = " + std::to_string(t01[1] - t01[0]) +
+                       " s; expected increasing time (or give --rate)");
+      in.clear();
+      in.seekg(data);
+    }
+    for (int c = 0; c < K; ++c)
+      if (const auto& f = ch.filters[static_cast<std::size_t>(c)])
+        filters[static_cast<std::size_t>(c)] = std::make_unique<mbcd::BiquadFilter>(f->config(rate), n);
+
     // ---- the control loop: one observer step and one detector step per sample
     mbcd::Vector q(n), qd(n), tau(n), qdd = mbcd::Vector::Zero(n), qd_prev(n), command(use_command ? n : 0);
     mbcd::Matrix tau_d(K, n);  // row c: channel c's estimate, N*m
@@ -378,7 +484,12 @@ int main(int argc, char** argv) {
       const double dt = k == 0 ? 0.0 : t - t_prev;  // first call initialises (estimate 0)
       if (k > 0) qdd = (qd - qd_prev) / dt;          // causal backward difference, rad/s^2
       qd_prev = qd;
-      for (int c = 0; c < K; ++c) tau_d.row(c) = observers[static_cast<std::size_t>(c)]->step(q, qd, tau, dt).transpose();
+      for (int c = 0; c < K; ++c) {
+        const auto u = static_cast<std::size_t>(c);
+        const mbcd::Vector& est = observers[u]->step(q, qd, tau, dt);
+        // a filtered channel's bounds were fitted on the filtered estimate (first sample: steady state)
+        tau_d.row(c) = (filters[u] ? filters[u]->step(est) : est).transpose();
+      }
       const mbcd::DetectionStatus s = use_command ? detector.step(tau_d, qd, qdd, command, t)
                                                   : detector.step(tau_d, qd, qdd, t);
       if (s == mbcd::DetectionStatus::kDetected) {

@@ -23,6 +23,17 @@ Threshold file, **format version 2** for one detection channel, **version 3**
 - ``momentum_gain L``: the momentum observer gain the bounds were fitted with (1/s, all
   joints; paper eq. 25). The bounds are valid for that observer only.
 - ``min_duration K``: consecutive samples beyond a bound before an event (>= 1).
+- optional, at most one of (absent: the bounds apply to the raw estimate, as in files
+  written before the row)::
+
+    low_pass F_CUT Q         Hz, dimensionless: 2nd-order low-pass, cut-off F_CUT (> 0), quality Q (> 0)
+    band_pass F_LOW F_HIGH   Hz: 2nd-order band-pass between 0 < F_LOW < F_HIGH
+
+  the channel's bounds apply to the estimate after this causal biquad (``mbcd::BiquadFilter``
+  of cpp/include/mbcd/detection/filter.hpp, bilinear transform with pre-warping, the first
+  sample initialising it to the steady state), run at the loop's sample rate, which must
+  exceed twice the highest frequency given (the thresholds' ``filter`` spec of
+  :mod:`mbcd.detection.bandpass`).
 
 ``static`` (StaticThresholdConfig, section 3.4)::
 
@@ -76,8 +87,8 @@ observers), fused by OR in one ``mbcd::MultiDetector`` (cpp/include/mbcd/detecti
                              command_tolerance (the command K * i_target is one robot signal)
     channel 1                starts channel 1's block: a version-2 body (scheme keyword,
     static | ...             momentum_gain, the scheme's keys, min_duration) without
-    momentum_gain L          command_drive_gains; '# name' after the number names it
-    ...
+    momentum_gain L          command_drive_gains, with its own optional low_pass / band_pass
+    ...                      row; '# name' after the number names it
     channel 2
     ...
 
@@ -100,6 +111,8 @@ SIGN_KEYS = {"smooth": "sign_velocity", "exact": "sign_velocity", "dead_band": "
 THRESHOLD_FORMAT_VERSION = 3   # several channels; one channel is written as version 2
 SINGLE_CHANNEL_VERSION = 2
 SCHEMES = ("static", "time_varying", "standstill")
+#: the optional pre-filter rows of a channel: key -> the spec keys of its two numbers (Hz, or Q)
+FILTER_KEYS = {"low_pass": ("f_cut", "q"), "band_pass": ("f_low", "f_high")}
 _TV_KEYS = ("lower0", "upper0", "upper_qd", "upper_qdd", "upper_reversal", "lower_qd", "lower_qdd",
             "lower_reversal")
 
@@ -164,18 +177,61 @@ def _scalar(name: str, v, path, *, lo: float = -math.inf, allow_inf: bool = Fals
     return x
 
 
+def _check_filter(key: str, values, path, row=None) -> tuple:
+    """The checked ``(key, (a, b))`` of a pre-filter row (:data:`FILTER_KEYS`)."""
+    if key not in FILTER_KEYS:
+        raise InputError(f"filter kind '{key}'; expected one of {', '.join(FILTER_KEYS)}", file=path, row=row)
+    v = [float(x) for x in np.atleast_1d(np.asarray(values, float))]
+    want = "F_CUT Q (Hz, > 0; quality factor > 0)" if key == "low_pass" else "F_LOW F_HIGH (Hz, 0 < F_LOW < F_HIGH)"
+    if len(v) != 2:
+        raise InputError(f"'{key}' has {len(v)} numbers; expected 2: {key} {want}", file=path, row=row)
+    ok = all(math.isfinite(x) and x > 0 for x in v) and (key == "low_pass" or v[0] < v[1])
+    if not ok:
+        raise InputError(f"'{key} {v[0]!r} {v[1]!r}'; expected {key} {want}", file=path, row=row)
+    return key, tuple(v)
+
+
+def filter_row(path, spec) -> Optional[tuple]:
+    """The checked ``(key, (a, b))`` row of a thresholds ``filter`` spec
+    (:mod:`mbcd.detection.bandpass`: ``{"kind": "low_pass", "f_cut": Hz, "q": Q}`` or
+    ``{"kind": "band_pass", "f_low": Hz, "f_high": Hz}``); None for no filter."""
+    if not spec:
+        return None
+    kind = spec.get("kind")
+    if kind not in FILTER_KEYS:
+        raise InputError(f"a '{kind}' filter of the estimate ({spec}); expected one of {', '.join(FILTER_KEYS)}",
+                         file=path)
+    defaults = {"q": 0.7071067811865476}
+    try:
+        values = [spec[k] if k in spec else defaults[k] for k in FILTER_KEYS[kind]]
+    except KeyError as exc:
+        raise InputError(f"filter spec {spec} lacks {exc.args[0]!r}", file=path) from None
+    return _check_filter(kind, values, path)
+
+
+def filter_spec(block: dict) -> Optional[dict]:
+    """The ``filter`` spec (:mod:`mbcd.detection.bandpass`) of one channel's {key: [floats]}
+    (:func:`read_channel_file`), or None: the inverse of :func:`filter_row`."""
+    for key, names in FILTER_KEYS.items():
+        if key in block:
+            return {"kind": key, **{k: float(x) for k, x in zip(names, block[key])}}
+    return None
+
+
 @dataclass
 class ChannelRows:
     """One channel of a threshold file: its ``scheme`` (:data:`SCHEMES`), the checked
     ``(key, values)`` ``rows`` of that scheme (:func:`static_rows`, :func:`time_varying_rows`,
     :func:`standstill_rows`), ``min_duration`` (samples), the momentum ``gain`` (1/s, or
-    None) and a ``name`` (a comment in version 3)."""
+    None), a ``name`` (a comment in version 3) and the pre-filter of the estimate the bounds
+    apply to: ``filter`` ``(key, (a, b))`` of :func:`filter_row` (Hz), or None (raw estimate)."""
 
     scheme: str
     rows: list
     min_duration: int = 1
     gain: Optional[float] = None
     name: str = ""
+    filter: Optional[tuple] = None
 
     @property
     def uses_command(self) -> bool:
@@ -190,6 +246,9 @@ def _body(path, ch: ChannelRows) -> list:
     lines = [ch.scheme]
     if ch.gain is not None:
         lines.append(f"momentum_gain {_scalar('momentum_gain', ch.gain, path, lo=0.0)!r}")
+    if ch.filter is not None:
+        key, values = _check_filter(*ch.filter, path)
+        lines.append(f"{key} {_row(values)}")
     for key, values in ch.rows:
         lines.append(f"{key} {_row(np.atleast_1d(values))}")
     lines.append(f"min_duration {int(ch.min_duration)}")
@@ -365,14 +424,34 @@ def read_keyed_file(path) -> dict:
     return _keyed(_keyed_lines(path), path)
 
 
+def _channel_block(lines, path) -> dict:
+    """{key: [floats]} of one channel's lines, its pre-filter row checked (count, values, at
+    most one per channel) with the line that is wrong."""
+    seen = None
+    for no, key, nums in lines:
+        if key in FILTER_KEYS:
+            if seen is not None:
+                raise InputError(f"a second filter row '{key}' (the first: '{seen[1]}' on line {seen[0]}); expected "
+                                 "at most one low_pass or band_pass row per channel", file=path, row=no)
+            _check_filter(key, nums, path, row=no)
+            seen = (no, key)
+    return _keyed(lines, path)
+
+
 def read_channel_file(path) -> tuple:
     """A threshold file of any version as ``(header, channels)``: the keys before the first
     ``channel`` line, and one {key: [floats]} per channel (version 1 and 2: the whole file is
-    the one channel and the header is {})."""
+    the one channel and the header is {}). A channel's optional ``low_pass`` / ``band_pass``
+    row is checked here (:func:`filter_spec` turns it into the thresholds' spec); one in the
+    version-3 header is refused (it belongs to a channel)."""
     lines = list(_keyed_lines(path))
     starts = [i for i, (_, key, _) in enumerate(lines) if key == "channel"]
     if not starts:
-        return {}, [_keyed(lines, path)]
+        return {}, [_channel_block(lines, path)]
+    for no, key, _ in lines[:starts[0]]:
+        if key in FILTER_KEYS:
+            raise InputError(f"'{key}' before the first 'channel' line; expected it inside the block of the channel "
+                             "it filters", file=path, row=no)
     header = _keyed(lines[:starts[0]], path)
-    blocks = [_keyed(lines[a + 1:b], path) for a, b in zip(starts, starts[1:] + [len(lines)])]
+    blocks = [_channel_block(lines[a + 1:b], path) for a, b in zip(starts, starts[1:] + [len(lines)])]
     return header, blocks

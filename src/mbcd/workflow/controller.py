@@ -2,11 +2,13 @@
 (``examples/cpp/collision_monitor``; formats in :mod:`mbcd.io.control_files`).
 
 The example runs one momentum observer (eq. 25, one gain for all joints) per detection
-channel on its raw estimate, with the linear friction of eq. 1, and fuses the channels by OR
+channel, with the linear friction of eq. 1, optionally passes that channel's estimate through
+its pre-filter (the thresholds' ``filter``: a low-pass or band-pass biquad, the file's
+``low_pass`` / ``band_pass`` row, run at the log's sample rate), and fuses the channels by OR
 in one ``mbcd::MultiDetector`` (any mix of static, time-varying / friction-aware and
 standstill-aware channels). One channel is written as a version-2 file, several as version 3.
 :func:`controller_export` refuses anything else with one line naming what is unsupported:
-another observer, a pre-filter (band-pass), per-joint gains, a nonlinear (Stribeck) friction
+another observer, another filter kind, per-joint gains, a nonlinear (Stribeck) friction
 model.
 """
 from __future__ import annotations
@@ -53,6 +55,12 @@ class ControllerExport:
         return "multi" if self.multi else self.schemes[0]
 
 
+def _bare(e: InputError) -> str:
+    """The message of ``e`` without its leading file name (to be re-raised with a prefix)."""
+    msg = str(e)
+    return msg[len(e.file) + 2:] if e.file and msg.startswith(e.file + ": ") else msg
+
+
 def _channel_gain(im, thr, name: str, multi: bool, thresholds_file) -> float:
     """The momentum gain (1/s) of one channel, after the checks the C++ example needs."""
     where = f"channel '{name}': " if multi else ""
@@ -62,14 +70,17 @@ def _channel_gain(im, thr, name: str, multi: bool, thresholds_file) -> float:
     except InputError as e:
         if not multi:
             raise
-        msg = str(e)
-        if e.file and msg.startswith(e.file + ": "):
-            msg = msg[len(e.file) + 2:]
-        raise InputError(f"{where}{msg}", file=thresholds_file) from None
+        raise InputError(f"{where}{_bare(e)}", file=thresholds_file) from None
     if thr.filter:
-        raise InputError(f"{where}a {thr.filter.get('kind', 'pre-')} filter of the estimate ({thr.filter}); the C++ "
-                         "example runs the bounds on the raw momentum estimate, expected thresholds without "
-                         "--band-pass", file=thresholds_file)
+        from ..io.control_files import FILTER_KEYS, filter_row
+
+        # the example runs the biquads of filter.hpp: a low-pass or a band-pass, nothing else
+        try:
+            filter_row(thresholds_file, thr.filter)
+        except InputError as e:
+            raise InputError(f"{where}the pre-filter {thr.filter} of the estimate cannot be written for the C++ "
+                             f"example ({_bare(e)}); expected a {' or '.join(FILTER_KEYS)} filter",
+                             file=thresholds_file) from None
     gain = np.asarray((thr.observer or {}).get("tuning", {}).get("gain", 50.0), float).reshape(-1)
     if gain.size > 1 and not np.all(gain == gain[0]):
         raise InputError(f"{where}per-joint gains {gain.tolist()}; the C++ example takes one gain for all joints",
@@ -138,8 +149,8 @@ def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path,
 
 
 def _channel_rows(thr, gain: float, name: str, path):
-    """(ChannelRows, a comment naming the scheme) of one channel."""
-    from ..io.control_files import ChannelRows, standstill_rows, static_rows, time_varying_rows
+    """(ChannelRows, a comment naming the scheme and the pre-filter) of one channel."""
+    from ..io.control_files import ChannelRows, filter_row, standstill_rows, static_rows, time_varying_rows
 
     if thr.type == "static":
         rows, kind = static_rows(path, thr.lower, thr.upper), "static bounds"
@@ -159,7 +170,12 @@ def _channel_rows(thr, gain: float, name: str, path):
                                    drift_time=thr.drift_time, drift_gate=thr.drift_gate,
                                    command_tolerance=thr.command_tolerance, creep_velocity=thr.creep_velocity,
                                    settle_gate=thr.settle_gate, settle_gate_floor=thr.settle_gate_floor)
-    return ChannelRows(thr.type, rows, thr.min_duration, gain, name), kind
+    filt = filter_row(path, thr.filter)
+    if filt is not None:
+        key, (a, b) = filt
+        kind += (f", on the estimate low-passed at {a:g} Hz (Q {b:g})" if key == "low_pass" else
+                 f", on the estimate band-passed {a:g}..{b:g} Hz")
+    return ChannelRows(thr.type, rows, thr.min_duration, gain, name, filt), kind
 
 
 def _write_thresholds(ex: ControllerExport, thresholds: Path, comments, overwrite: bool) -> None:
