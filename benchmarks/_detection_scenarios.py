@@ -64,6 +64,7 @@ import numpy as np
 from mbcd.detection import evaluate_run, summarize  # noqa: F401  (used by benchmarks/detection.py)
 from mbcd.errors import FitError
 from mbcd.workflow import study
+from mbcd.detection.standstill import DEFAULT_LOW_PASS_CHANNEL  # noqa: E402
 from mbcd.workflow.config import BENCH_OBSERVERS, BENCH_SCHEMES, DETECTION_STUDY, ROBOTS, TARGET_RATE  # noqa: F401
 from mbcd.workflow.study import Case, SchemeFit, Study, decimate as _decimate
 from mbcd.workflow.study import collision_set, fit_logs, free_run, held_out_free, materialise  # noqa: F401
@@ -71,6 +72,8 @@ from mbcd.workflow.study import collision_set, fit_logs, free_run, held_out_free
 C = DETECTION_STUDY
 RATE = C.rate               # Hz, logging rate of the detection runs
 DECIMATE = C.decimate       # 1 kHz -> 100 Hz
+#: Hz, the standstill scheme's low-pass channel (0: the raw channel only; ``--low-pass-channel``)
+LOW_PASS = DEFAULT_LOW_PASS_CHANNEL
 MARGIN = C.margin           # relative widening (see the module docstring: why not the paper's 5-10 %)
 MIN_DURATION = C.min_duration  # samples above the bound before an event
 MERGE_GAP = C.merge_gap     # s: contact flags this close are one collision (a rigid impact bounces)
@@ -197,7 +200,7 @@ def Detector(sc: Study, scheme: str, fit: list, *, margin: float | None = None, 
                             margin=MARGIN if margin is None else margin,
                             min_duration=MIN_DURATION if min_duration is None else min_duration,
                             dt=float(np.median(np.diff(fit[0].t))), coulomb=sc.coulomb,
-                            drive_gains=sc.model.drive_gains, band=BAND, fit_est=fit_est)
+                            drive_gains=sc.model.drive_gains, band=BAND, fit_est=fit_est, low_pass=LOW_PASS)
 
 
 def grace(detector: SchemeFit) -> float:

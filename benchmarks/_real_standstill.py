@@ -34,7 +34,9 @@ import numpy as np
 
 from mbcd.detection import Run, StaticThresholds, TimeVaryingThresholds, causal_acceleration
 from mbcd.detection.onsets import label_push_onsets
-from mbcd.detection.standstill import StandstillThresholds, command_signal
+from mbcd.detection.multi import MultiThresholds, channels_of
+from mbcd.detection.standstill import (DEFAULT_LOW_PASS_CHANNEL, StandstillThresholds, command_signal,
+                                       fit_low_pass_channel)
 from mbcd.io import read_ur31
 from mbcd.observers import current_estimate, make_observer
 
@@ -53,6 +55,7 @@ RISES = (0.05, 0.3)                  # s
 PULSE_HOLD = 0.5                     # s
 RESTART = 1.0                        # s: the monitor restarts this long before pushes 2-6
 WITHIN = 0.1                         # s: "found within 100 ms"
+LOW_PASS = DEFAULT_LOW_PASS_CHANNEL  # Hz, the standstill scheme's low-pass channel (0: none; --low-pass-channel)
 
 
 def _program_stop(log) -> int:
@@ -81,10 +84,13 @@ def run_of(obs, log, k1, K, name):
     return Run(td[sl], log.t[sl], log.qd[sl], qdd[sl], source=name), command_signal(log, K)[sl]
 
 
-def fit(scheme, runs, cmds, fc, settle, creep=None, gate=None, floor=None):
+def fit(scheme, runs, cmds, fc, settle, creep=None, gate=None, floor=None, low_pass=None):
     """``creep``: the standstill fit's creep_factor (None: the library default; 0: off);
     ``gate``: its settle_gate (None: the library default; 0: off); ``floor``: its
-    gate_floor_factor (None: the library default; 0: no floor)."""
+    gate_floor_factor (None: the library default; 0: no floor); ``low_pass``: the cut-off (Hz)
+    of the standstill scheme's low-pass channel, fused by OR with the raw one as
+    ``mbcd thresholds`` does (None: :data:`LOW_PASS`, the library default unless a sweep sets it;
+    0: the raw channel only)."""
     rs = list(runs)
     if scheme == "static":
         return StaticThresholds.fit(rs, margin=0.1)
@@ -97,10 +103,17 @@ def fit(scheme, runs, cmds, fc, settle, creep=None, gate=None, floor=None):
         fa["settle_gate"] = gate
     if floor is not None:
         fa["gate_floor_factor"] = floor
-    return StandstillThresholds.fit(rs, fc, commands=list(cmds), settling_time=settle, **fa)  # its default margin
+    raw = StandstillThresholds.fit(rs, fc, commands=list(cmds), settling_time=settle, **fa)  # its default margin
+    f = LOW_PASS if low_pass is None else float(low_pass)
+    if not f:
+        return raw
+    lp = fit_low_pass_channel(rs, fc, f, commands=list(cmds), settling_time=settle, raw=raw, **fa)
+    return raw if lp is None else MultiThresholds([raw, lp], ["raw", f"low-pass {f:g} Hz"])
 
 
 def detect(thr, run, cmd, rearm=True):
+    if isinstance(thr, MultiThresholds):
+        return thr.detect([run.tau_d] * len(thr.channels), run.t, qd=run.qd, qdd=run.qdd, command=cmd, rearm=rearm)
     kw = {"command": cmd} if isinstance(thr, StandstillThresholds) else {}
     return thr.detect(run.tau_d, run.t, qd=run.qd, qdd=run.qdd, rearm=rearm, **kw)
 
@@ -120,7 +133,7 @@ def loro(runs: dict, fc, settle, schemes=SCHEMES, creep=None, capture=None, gate
             r, c = runs[n]
             out[s][n] = [round(float(e.time - r.t[0]), 3) for e in detect(thr, r, c).events]
             if capture is not None and s == "standstill":
-                mode = thr.trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
+                mode = channels_of(thr)[0].trace(r.tau_d, r.t, qd=r.qd, qdd=r.qdd, command=c)[3]
                 k = np.flatnonzero(mode == 2)
                 capture[n] = None if not k.size else round(float(r.t[k[0]] - r.t[0]), 3)
     return out

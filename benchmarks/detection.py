@@ -252,6 +252,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--gate-floor", type=float, default=None, metavar="K",
                     help="the settle gate's noise floor of the standstill fits, in units of the at-rest sigma "
                          "of tau_d (0: no floor; default: the library's DEFAULT_SETTLE_GATE_FLOOR)")
+    ap.add_argument("--low-pass-channel", type=float, default=None, metavar="HZ",
+                    help="cut-off of the standstill scheme's low-pass channel (0: the raw channel only; default: "
+                         "the library's DEFAULT_LOW_PASS_CHANNEL)")
     ap.add_argument("--quick", action="store_true", help="smoke test: 3 hard, 2 firm, 3+3 gentle, 2 min")
     ap.add_argument("--json", nargs="?", const=str(OUT), default=None, metavar="FILE",
                     help=f"write the results (default {OUT.relative_to(OUT.parents[2])})")
@@ -262,6 +265,8 @@ def main(argv=None) -> dict:
         S.MARGIN = a.margin
     if a.min_duration is not None:
         S.MIN_DURATION = a.min_duration
+    if a.low_pass_channel is not None:
+        S.LOW_PASS = a.low_pass_channel
     gate_setup = _standstill_overrides(a.settle_gate, a.gate_floor)
     wall = time.perf_counter()
     started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
@@ -281,7 +286,8 @@ def main(argv=None) -> dict:
     payload = {
         "benchmark": "detection", "machine": machine(), "timings_s": timings, "quick": bool(a.quick),
         "detection_sources_sha256": SOURCES, "run_started": started,
-        "setup": {"friction": a.friction, "standstill_settle_gate": gate_setup, "margin": S.MARGIN, "min_duration": S.MIN_DURATION, "target_false_alarm_rate_per_hour": S.TARGET_RATE,
+        "setup": {"friction": a.friction, "standstill_settle_gate": gate_setup,
+                  "standstill_low_pass_channel_hz": S.LOW_PASS, "margin": S.MARGIN, "min_duration": S.MIN_DURATION, "target_false_alarm_rate_per_hour": S.TARGET_RATE,
                   "fit_runs": [[x[0], x[1], x[2], x[3]] for x in S.FIT_RUNS],
                   "fit_seconds": sum(x[2] for x in S.FIT_RUNS), "targets": TARGETS,
                   "robots": {r: p["setup"] for r, p in per_robot.items()}},

@@ -353,6 +353,10 @@ def main(argv=None) -> dict:
                          "|tau_d - baseline| > G x rest band restarts the settle timer, 0: off), momentum "
                          "L=--gain, the model's friction sign; writes --json (default "
                          "benchmarks/results/detection_real_gate.json)")
+    ap.add_argument("--low-pass-channel", nargs="+", type=float, metavar="HZ",
+                    help="only compare cut-offs of the standstill scheme's low-pass channel (issue 11; fused by "
+                         "OR with the raw channel, 0: the raw channel alone), momentum L=--gain; writes --json "
+                         "(default benchmarks/results/detection_real_low_pass.json)")
     ap.add_argument("--gate-floor", nargs="+", type=float, metavar="K",
                     help="only compare noise floors of the settle gate (issue 11; the gate's threshold is "
                          "max(G x rest band, K x the at-rest sigma of tau_d), 0: no floor) with the gate "
@@ -405,7 +409,7 @@ def main(argv=None) -> dict:
 
 
 def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=None, logs=None, creep=None,
-                    gate=None, floor=None) -> dict:
+                    gate=None, floor=None, low_pass=None) -> dict:
     """Issue 11: leave-one-run-out false alarms over every shared free run, the real pushes of
     push_pose_2 against onsets labelled from the current, and semi-synthetic torque pulses
     (benchmarks/_real_standstill.py) for the momentum observer with ``gain`` L (1/s), its
@@ -414,8 +418,18 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
     the sensitivity covers static / friction-aware / standstill among them). ``creep``: the
     standstill fits' creep_factor (None: the library default; 0: no creep rule); ``gate``: their
     settle_gate (None: the library default; 0: off); ``floor``: their gate_floor_factor (the gate's
-    noise floor in units of the at-rest sigma; None: the library default; 0: no floor)."""
+    noise floor in units of the at-rest sigma; None: the library default; 0: no floor); ``low_pass``:
+    the cut-off (Hz) of the standstill scheme's low-pass channel (None: the library default; 0: the
+    raw channel alone)."""
     import _real_standstill as rs
+
+    if low_pass is not None:
+        saved = rs.LOW_PASS
+        rs.LOW_PASS = float(low_pass)
+        try:
+            return standstill_part(model, gain, friction, schemes, logs, creep, gate, floor)
+        finally:
+            rs.LOW_PASS = saved
 
     schemes = tuple(schemes or rs.SCHEMES)
     logs = rs.load(DATA, K) if logs is None else logs
@@ -434,10 +448,13 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
     sens = rs.sensitivity(logs, runs, obs, K, fc, settle,
                           schemes=[s for s in ("static", "friction-aware", "standstill") if s in schemes], creep=creep,
                           gate=gate, floor=floor)
-    st = thr["standstill"]
+    from mbcd.detection.multi import channels_of
+
+    st, *lp = channels_of(thr["standstill"])
     return {"observer": f"momentum L={gain:g}/s", "friction_sign": friction, "friction_keys": fkeys,
             "runs": list(runs), "loro_false_alarms": loro, "push_pose_2": push,
             "sensitivity": sens, "rest_bound": st.rest_bound.tolist(),
+            "low_pass_channel": _low_pass_summary(lp, [r for r, _ in allr], [c for _, c in allr], fc, settle, st),
             "command_tolerance": None if st.command_tolerance is None else st.command_tolerance.tolist(),
             "settle_time": st.settle_time, "startup_time": st.startup_time,
             "creep_factor": st.fit_info.get("creep_factor"),
@@ -450,12 +467,33 @@ def standstill_part(model, gain: float = 40.0, friction: str = "model", schemes=
             "loro_first_capture_s": capture, "rest_seconds": st.fit_info["rest_seconds"]}
 
 
+def _low_pass_summary(lp: list, runs, cmds, fc, settle, raw) -> dict:
+    """The low-pass channel of the standstill fit on every run: its filter and rest band (null:
+    no band on that joint), or, when no joint kept one (the channel dropped), the ratios of the
+    band it would have had to the raw one (mbcd.detection.standstill.LOW_PASS_MIN_NARROWING)."""
+    import _real_standstill as rs
+    from mbcd.detection.standstill import fit_low_pass_channel
+
+    if lp:
+        c = lp[0]
+        return {"filter": c.filter, "rest_bound": [None if np.isinf(v) else float(v) for v in c.rest_bound],
+                "band_ratio": c.fit_info["low_pass_band_ratio"], "startup_time": c.startup_time}
+    if not rs.LOW_PASS:
+        return None
+    full = fit_low_pass_channel(runs, fc, rs.LOW_PASS, commands=list(cmds), settling_time=settle)
+    return {"dropped": "no joint's rest band narrowed to the kept fraction of the raw one",
+            "fitted_rest_bound": full.rest_bound.tolist(),
+            "band_ratio": (full.rest_bound / raw.rest_bound).tolist()}
+
+
 #: the one-knob sweeps of the standstill scheme: flag -> (args attribute, standstill_part
 #: keyword, table label, benchmark name, results file)
 SWEEPS = {"friction": ("friction", "friction", "friction sign at detection", "--friction", "detection_real_friction.json"),
           "creep": ("creep", "creep", "creep factor", "--creep", "detection_real_creep.json"),
           "settle_gate": ("settle_gate", "gate", "settle gate", "--settle-gate", "detection_real_gate.json"),
-          "gate_floor": ("gate_floor", "floor", "gate floor factor", "--gate-floor", "detection_real_gate_floor.json")}
+          "gate_floor": ("gate_floor", "floor", "gate floor factor", "--gate-floor", "detection_real_gate_floor.json"),
+          "low_pass_channel": ("low_pass_channel", "low_pass", "low-pass channel Hz", "--low-pass-channel",
+                       "detection_real_low_pass.json")}
 
 
 def sweep_main(args, sweep: str) -> dict:

@@ -145,10 +145,22 @@ def test_standstill_round_trip_finds_a_push_on_a_held_arm_sooner(d):
             "--margin", 0.5)
     s = json.loads(mbcd("thresholds", *args, "--scheme", "standstill", "--rest-velocity", 0.01, "--settle-time", 0.5,
                         "--out", d / "ss.json", "--json").stdout)
-    f = json.loads((d / "ss.json").read_text())
-    assert f["type"] == "standstill" and f["rest_velocity"] == 0.01 and f["settle_time"] == 0.5
+    # by default two channels: the raw estimate and its 20 Hz low-pass (the low-pass channel)
+    multi = json.loads((d / "ss.json").read_text())
+    assert multi["type"] == "multi" and [c["name"] for c in multi["channels"]] == ["momentum:gain=30",
+                                                                                    "momentum:gain=30,low_pass=20"]
+    f, lp = multi["channels"]
+    assert f["type"] == "standstill" and f["rest_velocity"] == 0.01 and f["settle_time"] == 0.5 and not f["filter"]
+    assert lp["type"] == "standstill" and lp["filter"] == {"kind": "low_pass", "f_cut": 20.0, "q": pytest.approx(0.7071, abs=1e-4)}
+    # the low-pass channel waits for its filter's transient (5 Q / (pi f_cut) = 56 ms) as well
+    assert lp["startup_time"] == pytest.approx(f["startup_time"] + 5 * 0.7071067811865476 / (np.pi * 20.0))
     assert f["command"] == "target_current" and len(f["command_tolerance"]) == 6
-    assert s["rest_bound"] == f["rest_bound"] and s["lower"] == f["motion"]["lower0"]
+    assert s["channels"][0]["rest_bound"] == f["rest_bound"] and s["channels"][0]["lower"] == f["motion"]["lower0"]
+    # the low-pass channel keeps a rest band where it halves the raw one (null: none; strict JSON)
+    assert s["channels"][1]["rest_bound"] == lp["rest_bound"] and None in lp["rest_bound"]
+    kept = [j for j, v in enumerate(lp["rest_bound"]) if v is not None]
+    assert kept and all(lp["rest_bound"][j] <= 0.5 * f["rest_bound"][j] for j in kept)
+    assert all(r > 0.5 for j, r in enumerate(lp["fit"]["low_pass_band_ratio"]) if j not in kept)
     # at rest the rest band is far tighter than the motion bounds there (widened by the Coulomb fc)
     mo = f["motion"]
     at_rest = (np.asarray(mo["upper0"]) + mo["upper_coef"]["reversal"]) - (np.asarray(mo["lower0"]) -
@@ -186,9 +198,10 @@ def test_false_alarm_rate_writes_bounds_and_prints_the_predicted_rate(d):
 def test_export_cpp_writes_a_standstill_config_equal_to_the_json(d, tmp_path):
     from mbcd.io.control_files import read_keyed_file
 
+    # one channel (no low-pass channel): version 2 (test_cpp_example runs the raw + low-pass pair)
     mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "standstill", "--margin", 0.5,
-         "--min-duration", 3, "--data", d / "free1.csv", d / "hold1.csv", d / "hold2.csv", "--out",
-         tmp_path / "ss.json")
+         "--min-duration", 3, "--low-pass-channel", 0, "--data", d / "free1.csv", d / "hold1.csv", d / "hold2.csv",
+         "--out", tmp_path / "ss.json")
     f = json.loads((tmp_path / "ss.json").read_text())
     p = mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "ss.json", "--out-dir", tmp_path,
              "--json")
@@ -228,6 +241,13 @@ def test_refusals_are_one_line_with_exit_2(d, tmp_path):
          ("not available for --scheme time-varying",)),
         (("thresholds", *m, "--scheme", "standstill", *free, "--out", out), ("hold still for", "3 s")),
         (("thresholds", *m, "--scheme", "nope", *free, "--out", out), ("standstill",)),
+        (("thresholds", *m, "--scheme", "static", "--low-pass-channel", 20, *free, "--out", out),
+         ("--low-pass-channel", "--scheme standstill")),
+        (("thresholds", *m, "--low-pass-channel", -1, *free, "--out", out), ("--low-pass-channel", ">= 0 Hz")),
+        (("thresholds", *m, "--observer", "momentum:band=1:20,low_pass=20", *free, "--out", out),
+         ("at most one of band=, low_pass=",)),
+        (("thresholds", *m, "--scheme", "standstill", "--low-pass-channel", 300, "--data", d / "hold1.csv",
+          d / "hold2.csv", "--out", out), ("--low-pass-channel 300", "sampled at 500 Hz", "hold1.csv")),
     ]
     for args, needles in cases:
         _one_line_error(mbcd(*args, check=False), *needles)
@@ -235,9 +255,7 @@ def test_refusals_are_one_line_with_exit_2(d, tmp_path):
     # export-cpp: what the C++ example cannot run, named in one line; nothing written
     mbcd("thresholds", "--scheme", "static", *m, "--observer", "momentum:gain=30", "--observer", "ndob:beta=20", *free,
          "--out", tmp_path / "multi.json")
-    mbcd("thresholds", "--scheme", "static", *m, "--gain", 30, "--band-pass", "1:20", *free, "--out", tmp_path / "band.json")
-    for thr, needle in (("multi.json", "channel 'ndob:beta=20': thresholds were fitted on the 'ndob' observer"),
-                        ("band.json", "band_pass filter")):
+    for thr, needle in (("multi.json", "channel 'ndob:beta=20': thresholds were fitted on the 'ndob' observer"),):
         p = mbcd("export-cpp", *m, "--thresholds", tmp_path / thr, "--out-dir", tmp_path, check=False)
         _one_line_error(p, needle, thr)
     assert not (tmp_path / "thresholds.txt").exists() and not (tmp_path / "params.txt").exists()
@@ -254,7 +272,8 @@ def test_default_scheme_is_standstill_with_holds_and_friction_aware_without(d):
              d / "auto.json", "--json")
     s = json.loads(p.stdout)
     f = json.loads((d / "auto.json").read_text())
-    assert s["scheme"] == "standstill" and f["type"] == "standstill" and f["margin"] == 0.5
+    assert s["scheme"] == "standstill" and f["type"] == "multi" and len(f["channels"]) == 2
+    assert all(c["type"] == "standstill" and c["margin"] == 0.5 for c in f["channels"])
     hit = _detect(d / "auto.json", d / "holdhit.csv")
     assert hit["detected"] and HOLD_ONSET < hit["first_time"] < HOLD_ONSET + 0.2
     p = mbcd("thresholds", *m, "--data", d / "free1.csv", d / "free2.csv", "--out", d / "auto2.json", "--json")
@@ -281,8 +300,9 @@ def test_detection_friction_sign_is_stored_with_the_thresholds_and_applied_by_de
     res = fit_channels(chans, logs, im, d / "model.json", opts)
     res.thresholds.to_json(d / "ss_friction.json")
     f = json.loads((d / "ss_friction.json").read_text())
-    assert f["observer"] == {"kind": "momentum", "tuning": {"friction_sign": "smooth", "friction_sign_velocity": [0.05],
-                                                            "gain": 30.0}}
+    for c in f["channels"]:  # the raw channel and its low-pass channel run the same observer
+        assert c["observer"] == {"kind": "momentum", "tuning": {"friction_sign": "smooth",
+                                                                "friction_sign_velocity": [0.05], "gain": 30.0}}
     thr = load_thresholds(d / "ss_friction.json")
     ((path, log),) = read_runs([str(d / "holdhit.csv")], None, None, im)
     out = detect_log(thr, im, log, path)
@@ -323,7 +343,7 @@ def test_export_cpp_carries_the_detection_friction_sign(d, tmp_path):
     mbcd("export-cpp", "--model", d / "model.json", "--thresholds", own / "thr.json", "--out-dir", own)
     assert sign_line(tmp_path / "params.txt") == 0.05 and sign_line(own / "params.txt") == pytest.approx(0.01)
     f = json.loads((tmp_path / "sf.json").read_text())
-    f["observer"]["tuning"]["friction_sign_velocity"] = [0.05, 0.05, 0.02, 0.05, 0.05, 0.05]
+    f["channels"][0]["observer"]["tuning"]["friction_sign_velocity"] = [0.05, 0.05, 0.02, 0.05, 0.05, 0.05]
     (tmp_path / "per_joint.json").write_text(json.dumps(f))
     (tmp_path / "x").mkdir()
     p = mbcd("export-cpp", "--model", d / "model.json", "--thresholds", tmp_path / "per_joint.json", "--out-dir",
@@ -336,7 +356,7 @@ def test_detection_friction_sign_from_the_cli(d, tmp_path):
     an unknown kind is one line, exit 2."""
     mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--scheme", "standstill", "--data", d / "free1.csv",
          d / "hold1.csv", d / "hold2.csv", "--detection-friction-sign", "smooth:0.05", "--out", tmp_path / "t.json")
-    tuning = json.loads((tmp_path / "t.json").read_text())["observer"]["tuning"]
+    tuning = json.loads((tmp_path / "t.json").read_text())["channels"][1]["observer"]["tuning"]
     assert tuning["friction_sign"] == "smooth" and np.allclose(tuning["friction_sign_velocity"], 0.05)
     p = mbcd("thresholds", "--model", d / "model.json", "--gain", 30, "--data", d / "free1.csv",
              "--detection-friction-sign", "stribeck", "--out", tmp_path / "u.json", check=False)

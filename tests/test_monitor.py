@@ -53,9 +53,14 @@ def d(tmp_path_factory):
     from mbcd.detection import load_thresholds
     from mbcd.detection.multi import MultiThresholds
 
+    from mbcd.detection.multi import channels_of
+
     multi = load_thresholds(d / "multi.json")
-    MultiThresholds([load_thresholds(d / "thr.json"), multi.channels[1]], ["standstill", multi.names[1]]).to_json(
-        d / "mixed.json")
+    default = load_thresholds(d / "thr.json")  # the standstill channel and its low-pass channel
+    assert [c.type for c in channels_of(default)] == ["standstill", "standstill"]
+    assert channels_of(default)[1].rest_only and channels_of(default)[1].filter["kind"] == "low_pass"
+    MultiThresholds([*channels_of(default), multi.channels[1]], ["standstill", "standstill, low-pass",
+                                                                 multi.names[1]]).to_json(d / "mixed.json")
     return d
 
 

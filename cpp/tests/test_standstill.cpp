@@ -6,7 +6,8 @@
 // creep-free start and a config without creep velocities behave as before), the settle gate
 // (a baseline is not captured while the estimate still moves with qd = 0; a stable start and a
 // config without the gate behave as before; its noise floor moves the last restart and lets a
-// noisy joint settle), and no heap allocation in step().
+// noisy joint settle), a rest-only detector (fires through its rest band alone), and no heap
+// allocation in step().
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -477,17 +478,77 @@ void test_no_allocation() {
   c.creep_velocity = Eigen::Vector2d(3e-4, 3e-4);
   c.settle_gate = 0.5;
   c.settle_gate_floor = Eigen::Vector2d(0.3, 0.1);
-  mbcd::StandstillDetector det(c);
-  Eigen::Vector2d x, qd, qdd(0.0, 0.0), cmd;
-  const long long before = mbcd_test::allocations();
-  for (int k = 0; k < 2000; ++k) {
-    x << std::sin(0.05 * k), (k % 300 == 0 ? 10.0 : 0.0);
-    qd << ((k / 400) % 2 ? 0.2 : (k % 7 ? 0.0 : 5e-4)), 0.0;
-    cmd << (k / 700) * 1.0, 0.0;
-    det.step(x, qd, qdd, cmd, k * kDt);
-    if (k % 500 == 499) det.reset();
+  for (const bool rest_only : {false, true}) {
+    c.rest_only = rest_only;
+    mbcd::StandstillDetector det(c);
+    Eigen::Vector2d x, qd, qdd(0.0, 0.0), cmd;
+    const long long before = mbcd_test::allocations();
+    for (int k = 0; k < 2000; ++k) {
+      x << std::sin(0.05 * k), (k % 300 == 0 ? 10.0 : 0.0);
+      qd << ((k / 400) % 2 ? 0.2 : (k % 7 ? 0.0 : 5e-4)), 0.0;
+      cmd << (k / 700) * 1.0, 0.0;
+      det.step(x, qd, qdd, cmd, k * kDt);
+      if (k % 500 == 499) det.reset();
+    }
+    CHECK(mbcd_test::allocations() - before == 0);
   }
-  CHECK(mbcd_test::allocations() - before == 0);
+}
+
+// rest_only: an excursion beyond the motion bounds while moving or settling fires the plain
+// detector but not the rest-only one; at rest both fire at the same sample, through the band
+// around the baseline; a joint without a rest band never fires the rest-only one.
+void test_rest_only_fires_through_the_rest_band_alone() {
+  mbcd::StandstillConfig plain = make_config();
+  mbcd::StandstillConfig only = plain;
+  only.rest_only = true;
+  mbcd::StandstillDetector a(plain), b(only);
+  Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
+  int fired_a = -1, fired_b = -1, first_a = -1;
+  for (int k = 0; k < 300; ++k) {
+    const double t = k * kDt;
+    const bool moving = (t >= 0.5 && t < 1.0);
+    qd << (moving ? 0.5 : 0.0), 0.0;
+    // 30 N*m while moving (beyond the +-20 motion band), held at 7 after it; +1.5 at 2.5 s
+    x << (moving ? 30.0 : 7.0) + (t >= 2.5 ? 1.5 : 0.0), 0.0;
+    const DetectionStatus sa = a.step(x, qd, qdd, t), sb = b.step(x, qd, qdd, t);
+    if (sa == DetectionStatus::kDetected && first_a < 0) first_a = k;
+    if (moving) {
+      CHECK(std::isinf(b.lower()[0]) && b.lower()[0] < 0 && std::isinf(b.upper()[1]) && b.upper()[1] > 0);
+      CHECK(sb != DetectionStatus::kDetected);
+    }
+    if (k == 240) {  // at rest, settled after the stop at 1.0 s: the same band around the baseline
+      CHECK(b.mode() == StandstillMode::kRest);
+      CHECK_NEAR(b.upper()[0], a.upper()[0], 1e-12);
+      CHECK_NEAR(b.lower()[1], -0.5, 1e-12);
+    }
+    if (t >= 2.0 && sa == DetectionStatus::kDetected && fired_a < 0) fired_a = k;
+    if (sb == DetectionStatus::kDetected && fired_b < 0) fired_b = k;
+  }
+  CHECK(first_a == 50);               // the plain detector fires on the motion excursion
+  CHECK(fired_b == 250);              // the rest-only one only on the push at rest
+  CHECK(b.event().first_joint == 0);
+  // a joint without a rest band: the rest-only channel never fires on it
+  only.rest_bound = Eigen::Vector2d(std::numeric_limits<double>::infinity(), 0.5);
+  mbcd::StandstillDetector c(only);
+  bool fired = false;
+  for (int k = 0; k < 300; ++k) {
+    const double t = k * kDt;
+    x << 7.0 + (t >= 2.5 ? 50.0 : 0.0), 0.0;
+    qd.setZero();
+    fired = fired || c.step(x, qd, qdd, t) == DetectionStatus::kDetected;
+  }
+  CHECK(!fired && std::isinf(c.upper()[0]));
+  // ... while a push on the joint that has one still fires it (infinite bounds are bounds, not
+  // a non-finite sample)
+  c.reset();
+  int fired_c = -1;
+  for (int k = 0; k < 300; ++k) {
+    const double t = k * kDt;
+    x << 7.0, (t >= 2.5 ? 1.0 : 0.0);
+    qd.setZero();
+    if (c.step(x, qd, qdd, t) == DetectionStatus::kDetected && fired_c < 0) fired_c = k;
+  }
+  CHECK(fired_c == 250 && c.event().first_joint == 1);
 }
 
 }  // namespace
@@ -506,6 +567,7 @@ int main() {
   test_settle_gate_stable_start_unchanged();
   test_settle_gate_off_is_the_old_detector();
   test_settle_gate_floor_moves_the_restart();
+  test_rest_only_fires_through_the_rest_band_alone();
   test_no_allocation();
   return mbcd_test::finish("test_standstill");
 }

@@ -198,6 +198,8 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     if (f.count("settle_gate")) c.settle_gate = scalar(f, "settle_gate", path);
     // absent (a file written before the noise floor, or the gate off): no floor
     if (f.count("settle_gate_floor")) c.settle_gate_floor = to_vector(one(f, "settle_gate_floor", path, N));
+    // absent (a file written before it): 0, the motion bounds apply as well
+    if (f.count("rest_only")) c.rest_only = scalar(f, "rest_only", path) != 0.0;
   }
   try {
     c.validate();

@@ -188,8 +188,15 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
   }
   started_ = true;
 
-  // 3. bounds: the motion bounds, narrowed at rest to the band around the baseline
-  config_.motion.bounds(qd, qdd, lower_, upper_);
+  // 3. bounds: the motion bounds, narrowed at rest to the band around the baseline (a
+  //    rest-only channel: nothing but that band)
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  if (config_.rest_only) {
+    lower_.setConstant(-kInf);
+    upper_.setConstant(kInf);
+  } else {
+    config_.motion.bounds(qd, qdd, lower_, upper_);
+  }
   if (mode_ == StandstillMode::kRest) {
     for (int i = 0; i < n; ++i) {
       if (!std::isfinite(config_.rest_bound[i])) continue;

@@ -132,8 +132,10 @@ DetectionStatus CrossingLatch::step(const ConstVectorRef& tau_d, const ConstVect
                                     const ConstVectorRef& upper, double t) noexcept {
   const long k = samples_++;
   bool finite = std::isfinite(t);
+  // an infinite bound is a valid one (no bound on that side: a rest-only standstill channel
+  // while moving, a joint without a rest band); a NaN bound or a non-finite estimate is not
   for (int i = 0; i < n_ && finite; ++i) {
-    finite = std::isfinite(tau_d[i]) && std::isfinite(lower[i]) && std::isfinite(upper[i]);
+    finite = std::isfinite(tau_d[i]) && !std::isnan(lower[i]) && !std::isnan(upper[i]);
   }
   if (!finite) return DetectionStatus::kHeldNonFinite;
 

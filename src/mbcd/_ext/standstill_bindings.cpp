@@ -62,12 +62,13 @@ void bind_standstill(nb::module_& m) {
       "rad/s and the command within command_tolerance of its value at rest entry. While settling, any "
       "|qd_i| > creep_velocity_i (rad/s; None, 0 or inf: off) restarts the settle timer, and so does any "
       "|tau_d_i - baseline_i| > max(settle_gate * rest_bound_i, settle_gate_floor_i) (settle_gate 0 or inf: "
-      "off; settle_gate_floor N*m, None: no floor).")
+      "off; settle_gate_floor N*m, None: no floor). rest_only: fire through the rest band alone (no bounds "
+      "while moving or settling).")
       .def("__init__",
            [](mbcd::StandstillDetector* self, const mbcd::TimeVaryingThresholdDetector& motion,
               const Eigen::VectorXd& rest_bound, double rest_velocity, const OptVec& command_tolerance,
               double settle_time, double startup_time, double baseline_time, double drift_time, double drift_gate, int min_duration,
-              const OptVec& creep_velocity, double settle_gate, const OptVec& settle_gate_floor) {
+              const OptVec& creep_velocity, double settle_gate, const OptVec& settle_gate_floor, bool rest_only) {
              mbcd::StandstillConfig c;
              c.motion = motion.config();
              c.rest_bound = rest_bound;
@@ -82,12 +83,13 @@ void bind_standstill(nb::module_& m) {
              if (creep_velocity) c.creep_velocity = *creep_velocity;
              c.settle_gate = settle_gate;
              if (settle_gate_floor) c.settle_gate_floor = *settle_gate_floor;
+             c.rest_only = rest_only;
              new (self) mbcd::StandstillDetector(std::move(c));
            },
            "motion"_a, "rest_bound"_a, "rest_velocity"_a = 0.01, "command_tolerance"_a = nb::none(),
            "settle_time"_a = 1.0, "startup_time"_a = -1.0, "baseline_time"_a = 0.05, "drift_time"_a = 1.0, "drift_gate"_a = 0.8,
            "min_duration"_a = 1, "creep_velocity"_a = nb::none(),
-           "settle_gate"_a = 0.0, "settle_gate_floor"_a = nb::none())
+           "settle_gate"_a = 0.0, "settle_gate_floor"_a = nb::none(), "rest_only"_a = false)
       .def("step",
            [](mbcd::StandstillDetector& d, const CVec& tau_d, const CVec& qd, const CVec& qdd, double t,
               const OptVec& command) {
@@ -123,6 +125,7 @@ void bind_standstill(nb::module_& m) {
                    },
                    "N*m, the settle gate's least threshold per joint (None: no floor)")
       .def_prop_ro("uses_command", [](const mbcd::StandstillDetector& d) { return d.config().uses_command(); })
+      .def_prop_ro("rest_only", [](const mbcd::StandstillDetector& d) { return d.config().rest_only; })
       .def("run",
            [](mbcd::StandstillDetector& d, const RowsIn& tau_d, const RowsIn& qd, const RowsIn& qdd,
               const TimesIn& t, const OptRows& command, bool rearm) {

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from mbcd.workflow.schemes import DEFAULT_SCHEME
@@ -47,6 +48,10 @@ def thresholds(
                                                   "|qd| <= this, rad/s (default 0.01)"),
     settle_time: Optional[float] = typer.Option(None, "--settle-time", help="standstill: s at rest after a stop "
                                                 "before the baseline is captured (default 1)"),
+    low_pass_channel: Optional[float] = typer.Option(
+        None, "--low-pass-channel", metavar="HZ",
+        help="standstill: each observer channel gets a second one, its estimate low-passed at HZ (2nd-order "
+             "Butterworth), fused by OR: narrower rest bands where sensor noise sets them (default 20; 0: none)"),
     min_duration: int = typer.Option(1, "--min-duration", help="samples beyond a bound before an event"),
     detection_friction_sign: Optional[str] = typer.Option(
         None, "--detection-friction-sign", metavar="KIND[:V]",
@@ -64,7 +69,7 @@ def thresholds(
 
     sign, sign_v = _detection_sign(detection_friction_sign)
     options = FitOptions(scheme, margin, false_alarm_rate, min_duration, rest_velocity, settle_time,
-                         friction_sign=sign, friction_sign_velocity=sign_v)
+                         friction_sign=sign, friction_sign_velocity=sign_v, low_pass_channel=low_pass_channel)
     with Progress(transient=True, console=err_console) as progress:
         task = progress.add_task("observer", total=None)
         fit = fit_thresholds(model, opt.runs(ctx, data), out, options, observers=observer,
@@ -121,7 +126,9 @@ def _print_fit(fit, scheme: str, out: Path, as_json: bool) -> None:
         if len(chans) > 1:
             typer.echo(f"channel {c['name']}:")
         for j, (lo, up) in enumerate(zip(c["lower"], c["upper"])):
-            rest = f", at rest +-{c['rest_bound'][j]:.3f} around the settled estimate" if "rest_bound" in c else ""
+            rb = c.get("rest_bound")
+            rest = "" if rb is None else (", no rest band" if not np.isfinite(rb[j]) else
+                                          f", at rest +-{rb[j]:.3f} around the settled estimate")
             typer.echo(f"joint {j + 1}: [{lo:+.3f}, {up:+.3f}] N*m{rest}")
     for r in rates:
         typer.echo(f"{r.channel} {r.part}: predicted false-alarm rate {r.predicted:.3g} per hour "

@@ -3,6 +3,7 @@ output and one-line warnings. Errors are printed once, by :func:`mbcd.cli.app.ru
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -15,18 +16,25 @@ err_console = Console(stderr=True, soft_wrap=True)
 
 
 def print_json(obj) -> None:
-    """Machine-readable output on stdout (``--json``)."""
+    """Machine-readable output on stdout (``--json``): strict JSON, a non-finite number (an
+    unbounded value, e.g. a joint without a rest band, or NaN: none) written as null."""
 
-    def default(o):
+    def clean(o):
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
         if isinstance(o, np.ndarray):
-            return o.tolist()
+            return clean(o.tolist())
         if isinstance(o, (np.floating, np.integer, np.bool_)):
-            return o.item()
+            o = o.item()
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
         if isinstance(o, Path):
             return str(o)
-        raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+        return o
 
-    typer.echo(json.dumps(obj, default=default))
+    typer.echo(json.dumps(clean(obj), allow_nan=False))
 
 
 def warn(message: str) -> None:

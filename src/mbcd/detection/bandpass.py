@@ -39,6 +39,40 @@ def sample_rate(t) -> float:
     return 1.0 / dt
 
 
+def filter_settling_time(spec: dict | None) -> float:
+    """s, 5 time constants of the filter's slowest pole (0 for no filter): its start-up and
+    step transients have died down to about 1 % by then. A 2nd-order section with
+    characteristic frequency w0 and quality factor Q decays as exp(-w0 t / (2 Q)) when
+    underdamped (Q >= 1/2: a Butterworth low-pass, Q = 0.707, at 20 Hz settles in 56 ms); an
+    overdamped one (Q < 1/2, e.g. a band-pass 1-20 Hz, Q = f0 / (f_high - f_low) = 0.24) by its
+    slow real pole w0 (1/(2Q) - sqrt(1/(4Q^2) - 1))."""
+    if not spec:
+        return 0.0
+    kind = spec.get("kind")
+    if kind == "low_pass":
+        w0, q = 2 * np.pi * float(spec["f_cut"]), float(spec.get("q", 0.7071067811865476))
+    elif kind == "band_pass":
+        f0 = np.sqrt(float(spec["f_low"]) * float(spec["f_high"]))
+        w0, q = 2 * np.pi * f0, f0 / (float(spec["f_high"]) - float(spec["f_low"]))
+    else:
+        raise InputError(f"unknown filter kind {kind!r}; expected 'band_pass' or 'low_pass'")
+    z = 1.0 / (2.0 * q)
+    rate = w0 * z if z <= 1.0 else w0 * (z - np.sqrt(z * z - 1.0))
+    return float(5.0 / rate)
+
+
+def filtered_runs(runs, spec: dict | None) -> list:
+    """The runs (:class:`mbcd.detection.thresholds.Run`) with tau_d passed through the filter
+    ``spec`` (unchanged for None): what thresholds fitted with ``filter=spec`` are fitted on."""
+    from .thresholds import Run, _as_runs
+
+    rs = _as_runs(runs)
+    if not spec:
+        return rs
+    return [Run(apply_filter(r.tau_d, r.t, spec), r.t, r.qd, r.qdd, source=r.source, first_row=r.first_row)
+            for r in rs]
+
+
 def make_filter(spec: dict, fs: float, n: int):
     """The C++ filter for a spec at sample rate fs (Hz) over n joints."""
     from .. import _core
@@ -81,13 +115,9 @@ def fit_two_channels(runs, *, f_low: float, f_high: float, margin: float = 0.1, 
     its own :class:`StaticThresholds` fitted on its filtered estimate. ``runs``: list of
     :class:`mbcd.detection.thresholds.Run`. Returns ``(slow, fast)`` thresholds; detect with
     :func:`mbcd.detection.detector.detect_multi` ``([(slow, tau_d), (fast, tau_d)], t)``."""
-    from .thresholds import Run, StaticThresholds, _as_runs
+    from .thresholds import StaticThresholds
 
-    rs = _as_runs(runs)
-    slow_runs = rs if low_spec is None else [Run(apply_filter(r.tau_d, r.t, low_spec), r.t, source=r.source)
-                                              for r in rs]
     spec = band_pass_spec(f_low, f_high)
-    fast_runs = [Run(apply_filter(r.tau_d, r.t, spec), r.t, source=r.source) for r in rs]
-    slow = StaticThresholds.fit(slow_runs, margin=margin, filter=low_spec, **fit_kw)
-    fast = StaticThresholds.fit(fast_runs, margin=margin, filter=spec, **fit_kw)
+    slow = StaticThresholds.fit(filtered_runs(runs, low_spec), margin=margin, filter=low_spec, **fit_kw)
+    fast = StaticThresholds.fit(filtered_runs(runs, spec), margin=margin, filter=spec, **fit_kw)
     return slow, fast

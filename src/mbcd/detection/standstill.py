@@ -140,6 +140,27 @@ MIN_REST_SECONDS = 3.0
 COMMAND_START_TOLERANCE = 0.05
 COMMAND_FRACTION = 0.1
 COMMAND_ITERATIONS = 3
+#: Hz, the cut-off of the standstill scheme's low-pass channel (:func:`fit_low_pass_channel`):
+#: the same observer's estimate through a 2nd-order Butterworth low-pass, a second channel
+#: OR-fused with the raw one (Haddadin et al. 2008's slow-contact channel). A hand push rises
+#: over 0.1-0.6 s (below ~5 Hz) and passes; white sensor noise above 20 Hz is cut, and where it
+#: sets the rest band (a momentum observer passes L M(q) times the velocity noise straight to
+#: tau_d) the band narrows. The price is ~11 ms of group delay, which the raw channel does not
+#: pay, so the fused detector is never later than the raw one alone. Measured
+#: (benchmarks/detection.py, detection_real.py): the virtual UR10e's rest bands of joints 1-3
+#: 3.4 3.9 1.4 -> 0.9 1.4 0.45 N*m and its gentle still-arm median 155 -> 119 ms; on the real
+#: UR10e (velocity quantised, 0 at rest) the bands narrow by 10-20 % and push 1 of push_pose_2
+#: is found 22 ms sooner; no false alarm added on either
+DEFAULT_LOW_PASS_CHANNEL = 20.0
+#: the low-pass channel keeps joint i's rest band only where it is at most this fraction of the
+#: raw channel's (elsewhere: none, the raw channel alone watches joint i at rest). Where white
+#: noise sets the raw band, the filter cuts it to ~0.2-0.4 of it (0.21 is the Butterworth noise
+#: bandwidth ratio at 1 kHz); where the band is set by slow wander (a wrist creeping through its
+#: unmodelled Stribeck friction, a real UR's held current), both channels see the same wander and
+#: a slightly narrower band only spends the margin: measured on the virtual UR10e, joint 4 at
+#: 0.69 of the raw band gave a held-out false alarm in 90 min; the real UR10e's bands come out at
+#: 0.81-0.99, the virtual UR10e's joints 1-3 at 0.27-0.37, the Panda's joints 1-4 at 0.21-0.42
+LOW_PASS_MIN_NARROWING = 0.5
 #: mode codes of the C++ detector (trace())
 _MOVING, _SETTLING, _REST = 0, 1, 2
 
@@ -337,7 +358,9 @@ class StandstillThresholds(_Base):
     ``creep_velocity`` (n,) rad/s or None (off; 0 or inf: off for that joint): while settling,
     any |qd_i| above it restarts the settle timer; ``settle_gate`` (>= 0; 0 or inf: off): while
     settling, any |tau_d_i - b_i| > max(settle_gate * rest_bound_i, settle_gate_floor_i) restarts
-    it too; ``settle_gate_floor`` (n,) N*m or None (no floor)."""
+    it too; ``settle_gate_floor`` (n,) N*m or None (no floor); ``rest_only``: fire through the
+    rest band alone, never through the motion bounds (the low-pass channel,
+    :func:`fit_low_pass_channel`; the C++ ``StandstillConfig::rest_only``)."""
 
     motion: TimeVaryingThresholds
     rest_bound: np.ndarray
@@ -351,6 +374,7 @@ class StandstillThresholds(_Base):
     creep_velocity: np.ndarray | None = None
     settle_gate: float = 0.0
     settle_gate_floor: np.ndarray | None = None
+    rest_only: bool = False
     margin: float = field(default=STANDSTILL_MARGIN, kw_only=True)
     type: ClassVar[str] = "standstill"
 
@@ -509,7 +533,7 @@ class StandstillThresholds(_Base):
             command_tolerance=self.command_tolerance, settle_time=self.settle_time, startup_time=self.startup_time,
             baseline_time=self.baseline_time, drift_time=self.drift_time, drift_gate=self.drift_gate,
             min_duration=self.min_duration, creep_velocity=self.creep_velocity, settle_gate=self.settle_gate,
-            settle_gate_floor=self.settle_gate_floor)
+            settle_gate_floor=self.settle_gate_floor, rest_only=bool(self.rest_only))
 
     def _inputs(self, tau_d, t, qd, qdd, command, source):
         from .detector import _prepare
@@ -545,6 +569,9 @@ class StandstillThresholds(_Base):
         """(lower, upper) N*m over a run, (N, n) each. The rest band depends on the estimate
         itself (its baseline), so tau_d and t are needed; without them, the motion bounds."""
         if tau_d is None or t is None:
+            if self.rest_only:  # no bounds but the rest band, which needs the estimate
+                inf = np.full(np.shape(qd), np.inf)
+                return -inf, inf
             return self.motion.bounds(qd, qdd)
         lo, up, _, _ = self.trace(tau_d, t, qd=qd, qdd=qdd, command=command)
         return lo, up
@@ -555,13 +582,16 @@ class StandstillThresholds(_Base):
         d = self._header()
         m = self.motion.to_dict()
         d.update(motion={k: m[k] for k in ("lower0", "upper0", "upper_coef", "lower_coef", "reversal_velocity")},
-                 rest_bound=self.rest_bound.tolist(), rest_velocity=self.rest_velocity,
+                 rest_bound=[None if math.isinf(v) else float(v) for v in self.rest_bound],  # null: no band
+                 rest_velocity=self.rest_velocity,
                  command=None if self.command_tolerance is None else "target_current",
                  command_tolerance=None if self.command_tolerance is None else self.command_tolerance.tolist(),
                  settle_time=self.settle_time, startup_time=self.startup_time, baseline_time=self.baseline_time,
                  drift_time=None if math.isinf(self.drift_time) else self.drift_time, drift_gate=self.drift_gate)
         if self.creep_velocity is not None:  # absent: off (files written before the creep rule)
             d["creep_velocity"] = [None if math.isinf(v) else float(v) for v in self.creep_velocity]
+        if self.rest_only:  # absent: false (files written before it)
+            d["rest_only"] = True
         if self.uses_settle_gate:  # absent: off (files written before the settle gate)
             d["settle_gate"] = float(self.settle_gate)
             if self.settle_gate_floor is not None:  # absent: no floor (files written before it)
@@ -585,13 +615,68 @@ class StandstillThresholds(_Base):
         floor = d.get("settle_gate_floor")
         if floor is not None:
             floor = [math.inf if v is None else v for v in floor]
-        return cls(motion, d["rest_bound"], rest_velocity=d.get("rest_velocity", DEFAULT_REST_VELOCITY),
+        rest = [math.inf if v is None else v for v in d["rest_bound"]]
+        return cls(motion, rest, rest_velocity=d.get("rest_velocity", DEFAULT_REST_VELOCITY),
                    command_tolerance=d.get("command_tolerance"), settle_time=d["settle_time"],
                    startup_time=d.get("startup_time", -1.0),
                    baseline_time=d.get("baseline_time", DEFAULT_BASELINE_TIME),
                    drift_time=math.inf if drift is None else drift, drift_gate=d.get("drift_gate", DEFAULT_DRIFT_GATE),
                    creep_velocity=creep, settle_gate=d.get("settle_gate") or 0.0, settle_gate_floor=floor,
-                   **common)
+                   rest_only=bool(d.get("rest_only", False)), **common)
+
+
+def fit_low_pass_channel(runs, coulomb, f_cut: float = DEFAULT_LOW_PASS_CHANNEL, *,
+                         settling_time: float | None = None, q: float = 0.7071067811865476,
+                         raw: "StandstillThresholds | None" = None,
+                         min_narrowing: float = LOW_PASS_MIN_NARROWING, **fit_kw) -> "StandstillThresholds | None":
+    """The standstill scheme's low-pass channel (:data:`DEFAULT_LOW_PASS_CHANNEL`): thresholds
+    fitted (:meth:`StandstillThresholds.fit`, keywords ``fit_kw``) on the runs' tau_d through a
+    2nd-order low-pass at ``f_cut`` Hz (quality factor ``q``), which they store as their
+    pre-filter and apply at detection. The observer's ``settling_time`` (s) is lengthened by
+    the filter's (:func:`mbcd.detection.bandpass.filter_settling_time`): the filter starts at
+    the observer's first output, so the channel's start-up lasts as long as both transients.
+    It is **rest-only** (:attr:`StandstillThresholds.rest_only`): it fires through its rest band
+    alone. In motion the filtered estimate is smoother than the raw one, so bounds fitted on it
+    are narrower while the model error they must cover is the same (measured on the virtual
+    Panda: 7 held-out runs of 60 min with false alarms in motion, against 2 for the raw channel
+    alone); the raw channel keeps watching the motion. OR-fuse it with the raw channel
+    (:func:`mbcd.detection.detect_multi`, MultiThresholds).
+
+    With ``raw`` (the raw channel's StandstillThresholds), the rest band is kept only on the
+    joints where it is at most ``min_narrowing`` of the raw one (:func:`narrowed_low_pass_channel`),
+    and None is returned when no joint keeps one (the channel would never fire)."""
+    from .bandpass import filter_settling_time, filtered_runs, low_pass_spec
+
+    if not (f_cut > 0 and math.isfinite(f_cut)):
+        raise InputError(f"low-pass channel cut-off {f_cut!r} Hz; expected a finite number > 0")
+    spec = low_pass_spec(f_cut, q)
+    settle = float(settling_time or 0.0) + filter_settling_time(spec)
+    thr = StandstillThresholds.fit(filtered_runs(runs, spec), coulomb, settling_time=settle, filter=spec, **fit_kw)
+    return as_low_pass_channel(thr, raw, min_narrowing)
+
+
+def as_low_pass_channel(lp: "StandstillThresholds", raw: "StandstillThresholds | None" = None,
+                        min_narrowing: float = LOW_PASS_MIN_NARROWING) -> "StandstillThresholds | None":
+    """Standstill thresholds ``lp`` fitted on the low-passed estimate, made the scheme's low-pass
+    channel: rest-only, and with ``raw`` (the raw channel's thresholds) a rest band only on the
+    joints where it is at most ``min_narrowing`` times the raw one (:data:`LOW_PASS_MIN_NARROWING`:
+    the joints whose raw band white noise sets), +inf (no band) elsewhere; None when no joint
+    keeps one (the channel would never fire). The fitted band and the ratios are kept in
+    ``fit_info``. Changes and returns ``lp``."""
+    lp.rest_only = True
+    lp.fit_info["rest_only"] = "the low-pass channel watches the rest; in motion the raw channel does"
+    if raw is None:
+        return lp
+    if not (0 < min_narrowing <= 1):
+        raise InputError(f"min_narrowing {min_narrowing!r}; expected a fraction in (0, 1]")
+    ratio = lp.rest_bound / raw.rest_bound
+    keep = ratio <= min_narrowing
+    lp.fit_info.update(low_pass_fitted_rest_bound=lp.rest_bound.tolist(), low_pass_band_ratio=ratio.tolist(),
+                       low_pass_min_narrowing=float(min_narrowing))
+    if not keep.any():
+        return None
+    lp.rest_bound = np.where(keep, lp.rest_bound, np.inf)
+    return lp
 
 
 def _rest_deviations(rs, cmds, motion, tol, rest_velocity, settle_time, startup_time, baseline_time, drift_time, drift_gate,

@@ -71,6 +71,9 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
     settle_gate_floor n      N*m (>= 0; inf: gate off for that joint), only with settle_gate: the
                              gate's threshold is max(G * rest_bound_i, settle_gate_floor_i) (the
                              at-rest noise floor); absent: no floor
+    rest_only R              1: the channel fires through its rest band alone, never through the
+                             motion bounds (the standstill scheme's low-pass channel); absent or
+                             0: both (files written before it read as before)
     command_drive_gains n    N*m/A; present with command_tolerance: the command is
                              command_i = command_drive_gains_i * i_target_i (the log's target
                              motor current, A), N*m
@@ -340,12 +343,13 @@ def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, rev
 def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
                     rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
                     drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None,
-                    settle_gate: float = 0.0, settle_gate_floor=None) -> list:
+                    settle_gate: float = 0.0, settle_gate_floor=None, rest_only: bool = False) -> list:
     """The checked rows of a ``standstill`` config (module docstring): the motion config as
     :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
     N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row);
     ``settle_gate`` (0 or inf: off, no row); ``settle_gate_floor`` (n,) N*m or None (no floor:
-    no row; no row either while the gate is off)."""
+    no row; no row either while the gate is off); ``rest_only`` (a ``rest_only 1`` row; false: no
+    row)."""
     rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
@@ -365,6 +369,8 @@ def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_ve
         if settle_gate_floor is not None:
             rows.append(("settle_gate_floor", _vec("settle_gate_floor", settle_gate_floor, n, path, allow_inf=True,
                                                    nonneg=True)))
+    if rest_only:
+        rows.append(("rest_only", 1.0))
     return rows
 
 

@@ -10,9 +10,11 @@ of its estimate (the band-pass channel of Ho and Song 2013 / Haddadin et al. 200
 - ``key=value``: a tuning keyword of make_observer (``gain`` 1/s, ``beta`` 1/s, ``cutoff``
   rad/s, ``time_constant`` s, ...; ``-`` and ``_`` are the same in keys); a per-joint value is
   written ``a/b/c/...`` (one number per joint);
-- ``band=F_LOW:F_HIGH`` (Hz): band-pass the estimate (not an observer keyword).
+- ``band=F_LOW:F_HIGH`` (Hz): band-pass the estimate (not an observer keyword);
+- ``low_pass=F`` (Hz): low-pass the estimate (2nd-order Butterworth; the standstill scheme's
+  low-pass channel, :func:`with_low_pass_channels`).
 
-E.g. ``ndob:beta=5``, ``momentum:gain=30,band=1:20``.
+E.g. ``ndob:beta=5``, ``momentum:gain=30,band=1:20``, ``momentum:low_pass=20``.
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ from ..errors import InputError
 #: which observer kinds take each of the CLI's shared tuning options (--gain, --beta, ...)
 SHARED_TUNING = {"gain": ("momentum",), "beta": ("ndob",), "cutoff": ("fdyn", "direct"),
                  "time_constant": ("smo", "kalman")}
-FILTER_KEYS = ("band",)
+FILTER_KEYS = ("band", "low_pass")
 #: tuning keys that are not make_observer keywords but the Coulomb sign the channel's observer
 #: evaluates its model's friction with (:func:`mbcd.detection.standstill.detection_friction_sign`;
 #: absent: the identified model's own sign)
@@ -60,6 +62,37 @@ def parse_band(text: str, where: str = "--band-pass") -> dict:
     return band_pass_spec(lo, hi)
 
 
+def parse_low_pass(text: str, where: str = "low_pass") -> dict:
+    """'F' (Hz) -> a low-pass filter spec (:func:`mbcd.detection.low_pass_spec`)."""
+    from ..detection import low_pass_spec
+
+    try:
+        f = float(text)
+    except ValueError:
+        raise InputError(f"{where} '{text}': expected a cut-off in Hz, e.g. 20") from None
+    if not (f > 0 and np.isfinite(f)):
+        raise InputError(f"{where} '{text}': expected a cut-off > 0 Hz")
+    return low_pass_spec(f)
+
+
+def with_low_pass_channels(specs: Sequence[ChannelSpec], f_cut: float) -> list[ChannelSpec]:
+    """``specs`` and, after each channel without a filter, the same observer low-passed at
+    ``f_cut`` Hz (the standstill scheme's low-pass channel,
+    :data:`mbcd.detection.standstill.DEFAULT_LOW_PASS_CHANNEL`), unless the user gave it."""
+    from ..detection import low_pass_spec
+
+    out = list(specs)
+    names = {s.name for s in specs}
+    for s in specs:
+        if s.filter:
+            continue
+        lp = ChannelSpec(s.kind, dict(s.tuning), low_pass_spec(f_cut))
+        if lp.name not in names:
+            out.insert(out.index(s) + 1, lp)
+            names.add(lp.name)
+    return out
+
+
 def _fmt(v) -> str:
     if isinstance(v, (list, tuple, np.ndarray)):
         return "/".join(f"{float(x):g}" for x in v)
@@ -69,7 +102,7 @@ def _fmt(v) -> str:
 @dataclass
 class ChannelSpec:
     """One channel as the user wrote it: observer ``kind``, its ``tuning`` (make_observer
-    keywords) and an optional pre-filter spec ``filter`` (band-pass)."""
+    keywords) and an optional pre-filter spec ``filter`` (band-pass or low-pass)."""
 
     kind: str
     tuning: dict = field(default_factory=dict)
@@ -79,7 +112,9 @@ class ChannelSpec:
     def name(self) -> str:
         """Canonical text, e.g. ``ndob:beta=5`` or ``momentum:gain=30,band=1:20``."""
         items = [f"{k}={_fmt(v)}" for k, v in sorted(self.tuning.items()) if k not in DERIVED_KEYS]
-        if self.filter:
+        if self.filter and self.filter.get("kind") == "low_pass":
+            items.append(f"low_pass={self.filter['f_cut']:g}")
+        elif self.filter:
             items.append(f"band={self.filter['f_low']:g}:{self.filter['f_high']:g}")
         return self.kind + (":" + ",".join(items) if items else "")
 
@@ -97,10 +132,13 @@ def parse_channel(text: str) -> ChannelSpec:
         if not eq or not key or not value.strip():
             raise InputError(f"{where}: '{item}' is not key=value; expected KIND:key=value,key=value "
                              "(e.g. ndob:beta=5)")
-        if key in tuning or (key == "band" and filt is not None):
-            raise InputError(f"{where}: '{key}' is given twice; expected each key once")
+        if key in tuning or (key in FILTER_KEYS and filt is not None):
+            raise InputError(f"{where}: '{key}' is given twice or with another filter; expected each key once "
+                             "and at most one of band=, low_pass=")
         if key == "band":
             filt = parse_band(value.strip(), f"{where}: band")
+        elif key == "low_pass":
+            filt = parse_low_pass(value.strip(), f"{where}: low_pass")
         else:
             tuning[key] = _number(value.strip(), f"{where}: {key}")
     return ChannelSpec(kind.strip(), tuning, filt)
@@ -253,8 +291,12 @@ class Channel:
 
     @property
     def settling_time(self) -> float:
-        """s, 5 time constants of the observer's tuning."""
-        return float(self.observer.settling_time)
+        """s, 5 time constants of the observer's tuning, plus the pre-filter's settling time
+        (:func:`mbcd.detection.filter_settling_time`: the filter starts at the observer's first
+        output, so the channel's start-up lasts as long as both transients)."""
+        from ..detection import filter_settling_time
+
+        return float(self.observer.settling_time) + filter_settling_time(self.spec.filter)
 
     def identity(self) -> dict:
         from ..detection import observer_identity

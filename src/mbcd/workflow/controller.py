@@ -163,13 +163,15 @@ def _channel_rows(thr, gain: float, name: str, path):
                 "time-varying bounds (LP fit)"
             rows = time_varying_rows(*tv, m.reversal_velocity)
         else:
-            kind = "standstill-aware bounds (motion config + rest band)"
+            kind = ("standstill-aware, rest band only" if thr.rest_only else
+                    "standstill-aware bounds (motion config + rest band)")
             rows = standstill_rows(*tv, reversal_velocity=m.reversal_velocity, rest_bound=thr.rest_bound,
                                    rest_velocity=thr.rest_velocity, settle_time=thr.settle_time,
                                    startup_time=thr.startup_time, baseline_time=thr.baseline_time,
                                    drift_time=thr.drift_time, drift_gate=thr.drift_gate,
                                    command_tolerance=thr.command_tolerance, creep_velocity=thr.creep_velocity,
-                                   settle_gate=thr.settle_gate, settle_gate_floor=thr.settle_gate_floor)
+                                   settle_gate=thr.settle_gate, settle_gate_floor=thr.settle_gate_floor,
+                                   rest_only=thr.rest_only)
     filt = filter_row(path, thr.filter)
     if filt is not None:
         key, (a, b) = filt

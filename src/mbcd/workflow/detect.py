@@ -7,6 +7,7 @@ is the other end: one run, THR.json's channels, an outcome to print.
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -66,18 +67,22 @@ def check_observer(thr, im, observer: Optional[str], tuning: dict, thresholds: P
     """Refuse bounds set for another robot, model or observer (section 3.4: bounds depend on them).
     The model is compared by its arm (:meth:`IdentifiedModel.arm_parameters_hash`): a loaded
     model (``mbcd payload``) of the same arm is accepted, and its ``robot()`` carries the payload."""
-    from ..detection.multi import MultiThresholds
+    from ..detection.multi import MultiThresholds, channels_of
 
     if tuning and observer is None:
         raise InputError("observer tuning options need --observer; the observer is taken from THR.json",
                          file=thresholds)
-    if observer is not None and isinstance(thr, MultiThresholds):
-        raise InputError(f"the thresholds hold {len(thr.channels)} channels ({', '.join(thr.names)}); --observer "
-                         "checks a one-channel file, expected no --observer", file=thresholds)
+    # a multi file whose channels all run one observer (the standstill scheme's raw and low-pass
+    # channels) is checked like a one-channel file
+    if observer is not None and isinstance(thr, MultiThresholds) and len(
+            {json.dumps(o, sort_keys=True) for o in thr.observers}) > 1:
+        raise InputError(f"the thresholds hold {len(thr.channels)} channels of different observers "
+                         f"({', '.join(thr.names)}); --observer checks the one observer of a file, expected no "
+                         "--observer", file=thresholds)
     if tuning:  # the derived parts (dt, q_ref, the detection friction sign) are not the user's to repeat
         from .channels import DERIVED_KEYS
 
-        tuning = {**{k: v for k, v in ((thr.observer or {}).get("tuning") or {}).items()
+        tuning = {**{k: v for k, v in ((channels_of(thr)[0].observer or {}).get("tuning") or {}).items()
                      if k in DERIVED_KEYS}, **tuning}
     arm = im.arm_parameters_hash()
     detail = arm_difference(thr, im) if (thr.model or {}).get("parameters_hash") not in (None, arm) else None

@@ -62,8 +62,10 @@ class _Channel:
     """One observer + optional pre-filter of a thresholds channel (its bounds run in the
     Monitor's fused detector)."""
 
-    def __init__(self, name, thr, observer, filt):
-        self.name, self.thr, self.obs, self.filt = name, thr, observer, filt
+    def __init__(self, name, thr, observer, filt, source: int):
+        # source: index of the channel whose observer this one shares (its own index if none:
+        # the standstill scheme's low-pass channel filters the raw channel's estimate)
+        self.name, self.thr, self.obs, self.filt, self.source = name, thr, observer, filt, source
         self.x = None
 
     def reset(self) -> None:
@@ -105,13 +107,17 @@ class Monitor:
         robot = model.robot()
         self.n = thresholds.n_joints
         self.channels = []
-        for name, c in zip(names, chans):
+        shared = {}  # observer identity -> index of the first channel that runs it
+        for k, (name, c) in enumerate(zip(names, chans)):
             if not c.observer:
                 raise InputError("the thresholds name no observer; expected a file written by `mbcd thresholds`",
                                  file=c.source or getattr(thresholds, "source", None))
-            obs = make_channel_observer(c.observer["kind"], robot, dict(c.observer.get("tuning") or {}), name)
+            key = json.dumps(c.observer, sort_keys=True)
+            src = shared.setdefault(key, k)
+            obs = self.channels[src].obs if src != k else make_channel_observer(
+                c.observer["kind"], robot, dict(c.observer.get("tuning") or {}), name)
             filt = make_filter(c.filter, self.rate, self.n) if c.filter else None
-            self.channels.append(_Channel(name, c, obs, filt))
+            self.channels.append(_Channel(name, c, obs, filt, src))
         self.det = _core.MultiDetector([c.channel() for c in chans])  # the C++ fused detector
         self.waiting = False  # after an event: until no channel has a joint beyond its bounds
         self._X = np.zeros((len(chans), self.n))
@@ -173,8 +179,11 @@ class Monitor:
         q = np.asarray(s.q, float)
         tau = self.torque(s)
         cmd = self.command(s)
+        raw = {}  # channel index -> the estimate of the observer it runs (each observer steps once)
         for i, c in enumerate(self.channels):
-            x = c.obs.step(q, qd, tau, dt)
+            if c.source == i:
+                raw[i] = c.obs.step(q, qd, tau, dt)
+            x = raw[c.source]
             if c.filt is not None:
                 x = c.filt.step(x)
             c.x = x

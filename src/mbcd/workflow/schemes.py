@@ -65,7 +65,9 @@ class FitOptions:
     rest band restarts the settle timer (None: :data:`mbcd.detection.standstill.DEFAULT_SETTLE_GATE`;
     0: off); ``gate_floor_factor`` (standstill): the gate's noise floor in units of the fit runs'
     at-rest noise sigma of tau_d (None: :data:`mbcd.detection.standstill.DEFAULT_SETTLE_GATE_FLOOR`;
-    0: no floor)."""
+    0: no floor). ``low_pass_channel`` (standstill) Hz: each observer channel without a filter
+    gets a second channel, its estimate low-passed at this cut-off, OR-fused with it (None:
+    :data:`mbcd.detection.standstill.DEFAULT_LOW_PASS_CHANNEL`; 0: none)."""
 
     scheme: str = DEFAULT_SCHEME
     margin: Optional[float] = None
@@ -78,6 +80,7 @@ class FitOptions:
     creep_factor: Optional[float] = None
     settle_gate: Optional[float] = None
     gate_floor_factor: Optional[float] = None
+    low_pass_channel: Optional[float] = None
 
     def check(self) -> None:
         from ..detection.standstill import DETECTION_FRICTION_SIGNS
@@ -97,6 +100,9 @@ class FitOptions:
                                                        and np.isfinite(self.gate_floor_factor)):
             raise InputError(f"gate_floor_factor {self.gate_floor_factor!r}; expected a finite number >= 0 "
                              "(0: no floor)")
+        if self.low_pass_channel is not None and not (self.low_pass_channel >= 0
+                                                      and np.isfinite(self.low_pass_channel)):
+            raise InputError(f"--low-pass-channel {self.low_pass_channel!r}; expected a cut-off >= 0 Hz (0: none)")
         if self.false_alarm_rate is not None:
             if not (self.false_alarm_rate > 0 and np.isfinite(self.false_alarm_rate)):
                 raise InputError(f"--false-alarm-rate {self.false_alarm_rate!r}; expected a rate > 0 per hour")
@@ -106,7 +112,8 @@ class FitOptions:
         if self.scheme not in ("standstill", "auto"):
             given = [o for o, v in (("--rest-velocity", self.rest_velocity), ("--settle-time", self.settle_time),
                                     ("creep_factor", self.creep_factor), ("settle_gate", self.settle_gate),
-                                    ("gate_floor_factor", self.gate_floor_factor))
+                                    ("gate_floor_factor", self.gate_floor_factor),
+                                    ("--low-pass-channel", self.low_pass_channel))
                      if v is not None]
             if given:
                 raise InputError(f"{' and '.join(given)} tune the standstill scheme; expected --scheme standstill")
@@ -235,6 +242,9 @@ def fit_channels(channels: Sequence[Channel], logs, im, model_path, options: Fit
     if options.scheme == "auto":
         return _fit_auto(channels, logs, im, model_path, options, progress)
     channels = with_detection_friction(channels, logs, im, options)
+    notes, companions = [], {}
+    if options.scheme == "standstill":
+        channels, companions = _with_low_pass(channels, logs, options, notes)
     need_motion = options.scheme != "static"
     per_channel = [[] for _ in channels]
     for path, log in logs:
@@ -250,16 +260,61 @@ def fit_channels(channels: Sequence[Channel], logs, im, model_path, options: Fit
         K = _drive_gains(im, logs)
         commands = _commands(logs, K)
     model_id = model_path_identity(im, model_path)
-    fits = []
+    fits, fitted = [], {}
     for ch, runs in zip(channels, per_channel):
         thr = _fit_one(ch, runs, commands, im, options, model_id)
+        if ch.name in companions:  # a low-pass channel: rest-only, on the joints it narrows
+            from ..detection.standstill import LOW_PASS_MIN_NARROWING, as_low_pass_channel
+
+            parent = companions[ch.name]
+            thr = as_low_pass_channel(thr, fitted[parent])
+            if thr is None:
+                notes.append(f"scheme standstill: no low-pass channel for {parent}: it narrows no joint's rest band "
+                             f"to {LOW_PASS_MIN_NARROWING:g} of the raw channel's (sensor noise does not set them)")
+                continue
         if commands is not None:  # what the standstill command is, for a controller (export-cpp)
             thr.fit_info["command_signal"] = {"signal": "drive_gains * i_target", "unit": "N*m",
                                               "drive_gains": None if K is None else K.tolist()}
+        fitted[ch.name] = thr
         fits.append(ChannelFit(ch.name, thr, ch.settling_time))
     out = fits[0].thresholds if len(fits) == 1 else MultiThresholds([f.thresholds for f in fits],
                                                                      [f.name for f in fits])
-    return FitResult(out, fits, len(logs), options.scheme)
+    return FitResult(out, fits, len(logs), options.scheme, notes)
+
+
+def _with_low_pass(channels: Sequence[Channel], logs, options: FitOptions, notes: list) -> tuple:
+    """The standstill scheme's channels: each unfiltered one followed by its low-pass channel
+    (:func:`mbcd.workflow.channels.with_low_pass_channels`; the same observer, so it runs once),
+    and {low-pass channel name: its raw channel's name}. Runs sampled too slowly for the cut-off
+    (below 2.5 x it) get none, with a note, unless the cut-off was asked for: then they are
+    refused."""
+    from ..detection.standstill import DEFAULT_LOW_PASS_CHANNEL
+    from .channels import ChannelSpec, with_low_pass_channels
+
+    asked = options.low_pass_channel is not None
+    f = DEFAULT_LOW_PASS_CHANNEL if not asked else float(options.low_pass_channel)
+    if not f:
+        return list(channels), {}
+    path, slow = min(logs, key=lambda pl: 1.0 / pl[1].dt)
+    rate = 1.0 / slow.dt
+    if rate < 2.5 * f:
+        msg = (f"no low-pass channel: the run is sampled at {rate:.4g} Hz, and a {f:g} Hz low-pass needs at least "
+               f"{2.5 * f:.4g} Hz")
+        if asked:
+            raise InputError(f"--low-pass-channel {f:g}: {msg}; expected a lower cut-off or --low-pass-channel 0",
+                             file=path)
+        notes.append(f"scheme standstill: {msg} ({path})")
+        return list(channels), {}
+    by_name = {c.name: c for c in channels}
+    out, companions = [], {}
+    for spec in with_low_pass_channels([c.spec for c in channels], f):
+        if spec.name in by_name:
+            out.append(by_name[spec.name])
+        else:  # the low-pass channel of an unfiltered one: its observer and tuning
+            parent = by_name[ChannelSpec(spec.kind, spec.tuning).name]
+            out.append(Channel(spec, parent.tuning, parent.observer))
+            companions[spec.name] = parent.name
+    return out, companions
 
 
 def detection_friction(logs, options: FitOptions) -> Optional[dict]:

@@ -35,6 +35,12 @@
 //    (temperature, the holding controller) with time constant drift_time (s), but only
 //    while |tau_d_i - b_i| < drift_gate * rest_bound_i, so a push, however slow, is never
 //    absorbed once it is half-way to the bound.
+//  * rest_only (off by default): the detector fires through its rest band alone. While moving
+//    or settling its bounds are -inf..+inf, and at rest the band around the baseline (a joint
+//    with rest_bound inf: none). For a channel that only watches the rest, e.g. the standstill
+//    scheme's low-pass channel: its estimate is smoother than the raw one, so the motion bounds
+//    fitted on it are narrower and their tail less certain, and in motion the raw channel,
+//    fused by OR, already watches with bounds of its own.
 //  Every stop starts a new settling period and so a new baseline; a command change while at
 //  rest (e.g. the program starts a motion: the target current changes before the joint
 //  moves) ends the rest at once, before breakaway friction moves tau_d.
@@ -81,6 +87,7 @@ struct StandstillConfig {
   Vector settle_gate_floor;           ///< N*m, n entries >= 0 (+inf: gate off for joint i), or empty: no floor.
                                       ///< The least gate threshold per joint (only with the gate on)
   int min_duration = 1;               ///< consecutive samples beyond a bound before an event (>= 1)
+  bool rest_only = false;             ///< fire through the rest band alone (+-inf while moving or settling)
 
   /// A standstill config that is never at rest: the time-varying detector itself.
   static StandstillConfig from_time_varying(const TimeVaryingThresholdConfig& tv);

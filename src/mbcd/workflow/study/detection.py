@@ -5,7 +5,8 @@ scored against the simulator's contact flag (:func:`evaluate_detection`).
 Scheme types (name -> ``(type, observers[, false-alarm rate per hour])``, as in
 :mod:`mbcd.workflow.config`): ``static`` (one observer, constant bounds), ``multi`` (static
 bounds of several observers, OR-fused), ``bandpass`` (unfiltered + band-pass channel of one
-observer), ``time_varying``, ``friction_aware`` and ``standstill`` (one observer)."""
+observer), ``time_varying``, ``friction_aware`` (one observer) and ``standstill`` (one observer: its
+raw channel and, by default, its low-pass channel, OR-fused as ``mbcd thresholds`` fits them)."""
 from __future__ import annotations
 
 import time
@@ -13,6 +14,8 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+
+from ...detection.standstill import DEFAULT_LOW_PASS_CHANNEL
 
 #: scheme types whose bounds do not depend on the motion (no qd, qdd needed)
 _STATIC = ("static", "multi")
@@ -123,17 +126,18 @@ class SchemeFit:
         est = self.estimates(log, est)
         chans = [(thr, est[o]) for o, thr in self.channels]
         qd, qdd = (None, None) if self.type in _STATIC else (log.qd, causal_acceleration(log.t, log.qd))
+        command = self.command(log) if self.type == "standstill" else None
         if len(chans) == 1:
             thr, e = chans[0]
             if self.type == "standstill":
-                return thr.detect(e, log.t, qd=qd, qdd=qdd, command=self.command(log), rearm=True)
+                return thr.detect(e, log.t, qd=qd, qdd=qdd, command=command, rearm=True)
             return thr.detect(e, log.t, qd=qd, qdd=qdd, rearm=True)
-        return detect_multi(chans, log.t, qd=qd, qdd=qdd, rearm=True)
+        return detect_multi(chans, log.t, qd=qd, qdd=qdd, command=command, rearm=True)
 
 
-def _fit_channels(spec: SchemeSpec, o: str, runs, settling, kw, coulomb, commands, band) -> list:
+def _fit_channels(spec: SchemeSpec, o: str, runs, settling, kw, coulomb, commands, band, low_pass) -> list:
     from ...detection import StaticThresholds, TimeVaryingThresholds, fit_two_channels
-    from ...detection.standstill import StandstillThresholds
+    from ...detection.standstill import StandstillThresholds, fit_low_pass_channel
 
     t = spec.type
     if t in _STATIC:
@@ -145,20 +149,28 @@ def _fit_channels(spec: SchemeSpec, o: str, runs, settling, kw, coulomb, command
         return [(o, TimeVaryingThresholds.fit(runs, settling_time=settling, **kw))]
     if t == "friction_aware":
         return [(o, TimeVaryingThresholds.fit_friction_aware(runs, coulomb, settling_time=settling, **kw))]
-    if t == "standstill":
-        return [(o, StandstillThresholds.fit(runs, coulomb, commands=commands, settling_time=settling, **kw))]
+    if t == "standstill":  # the raw channel and (low_pass Hz > 0) its low-pass channel, as mbcd thresholds'
+        raw = [(o, StandstillThresholds.fit(runs, coulomb, commands=commands, settling_time=settling, **kw))]
+        if not low_pass:
+            return raw
+        lp = fit_low_pass_channel(runs, coulomb, low_pass, commands=commands, settling_time=settling,
+                                  raw=raw[0][1], **kw)
+        return raw if lp is None else raw + [(o, lp)]
     raise ValueError(t)
 
 
 def fit_scheme(name: str, entry, model_robot, logs, observer_specs: dict, *, margin: float, min_duration: int,
                dt: Optional[float] = None, coulomb=None, drive_gains=None, band=(1.0, 20.0),
-               fit_est: dict | None = None, min_grace: float = 0.3) -> SchemeFit:
+               fit_est: dict | None = None, min_grace: float = 0.3,
+               low_pass: float | None = DEFAULT_LOW_PASS_CHANNEL) -> SchemeFit:
     """Scheme ``name`` (``entry``: :class:`SchemeSpec` or its config tuple) fitted on the
     collision-free ``logs``. ``observer_specs``: observer name -> (kind, tuning); ``dt``: the
     sample time smo and kalman are tuned for (None: their defaults); ``coulomb`` (n,) N*m the
     model's fc (friction-aware, standstill); ``drive_gains`` K of the standstill command;
     ``band`` Hz of the band-pass channel; ``fit_est`` {observer: [estimate per log]} shared by
-    schemes fitted on the same logs (filled here); ``min_grace`` s: the shortest grace after a contact."""
+    schemes fitted on the same logs (filled here); ``min_grace`` s: the shortest grace after a contact;
+    ``low_pass`` Hz: the cut-off of a standstill scheme's low-pass channel
+    (:func:`mbcd.detection.standstill.fit_low_pass_channel`; 0 or None: the raw channel only)."""
     from ...detection import Run, causal_acceleration
 
     spec = SchemeSpec.of(entry)
@@ -180,7 +192,7 @@ def fit_scheme(name: str, entry, model_robot, logs, observer_specs: dict, *, mar
         else:
             runs = [Run(e, lg.t, qd=lg.qd, qdd=causal_acceleration(lg.t, lg.qd), source=f"fit {i}")
                     for i, (e, lg) in enumerate(zip(fit_est[o], logs))]
-        fit.channels += _fit_channels(spec, o, runs, settling[o], kw, coulomb, commands, band)
+        fit.channels += _fit_channels(spec, o, runs, settling[o], kw, coulomb, commands, band, low_pass)
     return fit
 
 
