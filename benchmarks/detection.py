@@ -37,6 +37,17 @@ UR10e 1 false alarm, Panda still 142. Gate 0.5, K = 4: UR10e 155 / 207, 0; Panda
 Gate 0.5, K = 6 (the default, benchmarks/results/detection.json): as the gate off on both robots
 (the same false alarm); rerun on the later identification code, Panda gate off and K = 6 alike:
 113 / 135, no false alarm. The identification code was being changed by others during these runs.
+
+``--low-pass-channel HZ`` (issue 11): the standstill scheme's rest-only low-pass channel
+(:func:`mbcd.detection.standstill.fit_low_pass_channel`; 0: the raw channel alone). Standstill
+scheme, 30 min held-out (still / moving gentle medians ms, held-out false alarms at 1 kHz):
+0 (raw alone): UR10e 155 / 202, 0; Panda 113 / 135, 0. 20 Hz (the default): UR10e 119 / 202, 0
+(rest bands of joints 1-3 3.4 3.9 1.4 -> 0.92 1.43 0.45 N*m, the wrists keep none); Panda 80 / 135,
+0 (joints 1-4). On 60 more minutes (held-out seeds from 3000) both give the same false alarms:
+UR10e none, Panda 2 (ptp, in motion, the raw channel). Before the rule that keeps a low-pass rest
+band only where it at least halves the raw one: UR10e 1 false alarm in 90 min (joint 4 at rest,
+band 0.69 of the raw one); before the channel was rest-only: Panda 7 runs with false alarms in
+60 min, its motion bounds (narrower, set by the model's error) firing in motion.
 """
 from __future__ import annotations
 
