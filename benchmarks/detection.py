@@ -44,7 +44,8 @@ scheme, 30 min held-out (still / moving gentle medians ms, held-out false alarms
 0 (raw alone): UR10e 155 / 202, 0; Panda 113 / 135, 0. 20 Hz (the default): UR10e 119 / 202, 0
 (rest bands of joints 1-3 3.4 3.9 1.4 -> 0.92 1.43 0.45 N*m, the wrists keep none); Panda 80 / 135,
 0 (joints 1-4). On 60 more minutes (held-out seeds from 3000) both give the same false alarms:
-UR10e none, Panda 2 (ptp, in motion, the raw channel). Before the rule that keeps a low-pass rest
+UR10e none, Panda 2 (ptp, in motion, the raw channel, joint 4 at 1.12-1.13 rad/s beyond the fit
+runs' 1.00 rad/s), none since the bounds widen beyond the fitted speed (TimeVaryingThresholds.fitted_speed). Before the rule that keeps a low-pass rest
 band only where it at least halves the raw one: UR10e 1 false alarm in 90 min (joint 4 at rest,
 band 0.69 of the raw one); before the channel was rest-only: Panda 7 runs with false alarms in
 60 min, its motion bounds (narrower, set by the model's error) firing in motion.

@@ -304,3 +304,47 @@ def test_fits_take_a_false_alarm_rate_and_keep_the_margin_rule_by_default():
     assert c.fit_info["method"] == "pot_gpd" and c.margin == 0.0 and np.all(c.lower < c.upper)
     d = json.loads(c.to_json())
     assert d["fit"]["false_alarm_rate"] == 100.0 and len(d["fit"]["channels"]) == 6
+
+
+def test_bounds_widen_beyond_the_fitted_speed(tmp_path):
+    """Time-varying and friction-aware fits record the largest |qd_i| of the fit data
+    (``fitted_speed``); beyond it the band widens about its centre by |qd_i| / fitted_speed_i
+    (C++ TimeVaryingThresholdConfig::bounds), within it the bounds are unchanged; the field
+    survives the JSON (a file without it reads as off) and export-cpp's rows."""
+    from mbcd.detection import load_thresholds
+    from mbcd.io.control_files import time_varying_rows
+
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 20, 0.002)
+    qd = np.column_stack([0.8 * np.sin(0.7 * t), 0.4 * np.cos(0.3 * t)])
+    x = rng.standard_normal((t.size, 2)) * [0.2, 0.05] + [0.3, -0.1]  # biased: the centre is not 0
+    run = Run(x, t, qd, causal_acceleration(t, qd))
+    fa = TimeVaryingThresholds.fit_friction_aware([run], [2.0, 0.5], margin=0.1)
+    np.testing.assert_allclose(fa.fitted_speed, np.abs(qd).max(axis=0), rtol=0, atol=0)
+    tv = TimeVaryingThresholds.fit([run], margin=0.1)
+    np.testing.assert_allclose(tv.fitted_speed, np.abs(qd).max(axis=0), rtol=0, atol=0)
+    v = fa.fitted_speed
+    q_in, q_out = np.array([[0.9 * v[0], 0.9 * v[1]]]), np.array([[1.5 * v[0], -2.0 * v[1]]])
+    zero = np.zeros((1, 2))
+    lo_in, up_in = fa.bounds(q_in, zero)
+    off = TimeVaryingThresholds(fa.lower0, fa.upper0, fa.upper_coef, fa.lower_coef,
+                                reversal_velocity=fa.reversal_velocity)
+    np.testing.assert_allclose(np.vstack(fa.bounds(q_in, zero)), np.vstack(off.bounds(q_in, zero)), atol=0)
+    lo, up = fa.bounds(q_out, zero)
+    lo0, up0 = off.bounds(q_out, zero)
+    c, h = 0.5 * (up0 + lo0), 0.5 * (up0 - lo0)
+    np.testing.assert_allclose(up, c + h * [1.5, 2.0], rtol=1e-12)
+    np.testing.assert_allclose(lo, c - h * [1.5, 2.0], rtol=1e-12)
+    assert c[0, 0] > 0.1  # the centre is kept, not 0
+    fa.to_json(tmp_path / "fa.json")
+    back = load_thresholds(tmp_path / "fa.json")
+    np.testing.assert_allclose(back.fitted_speed, fa.fitted_speed, atol=0)
+    d = json.loads((tmp_path / "fa.json").read_text())
+    del d["fitted_speed"]
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    assert load_thresholds(tmp_path / "old.json").fitted_speed is None
+    rows = dict(time_varying_rows("x", fa.lower0, fa.upper0, fa.upper_coef, fa.lower_coef, fa.reversal_velocity,
+                                  fa.fitted_speed))
+    np.testing.assert_allclose(rows["fitted_speed"], fa.fitted_speed, atol=0)
+    with pytest.raises(Exception, match="fitted_speed"):
+        TimeVaryingThresholds(fa.lower0, fa.upper0, fa.upper_coef, fa.lower_coef, fitted_speed=[-1.0, 1.0]).detector()

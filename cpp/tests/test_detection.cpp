@@ -504,6 +504,38 @@ void test_no_allocation() {
 
 }  // namespace
 
+// fitted_speed: within the fit data's speed the bounds are unchanged; beyond it the band widens
+// about its centre by |qd| / fitted_speed (an asymmetric band keeps its centre); 0 or empty: off
+void test_time_varying_extrapolated_speed() {
+  mbcd::TimeVaryingThresholdConfig c;
+  c.lower0 = Eigen::Vector2d(-3.0, -1.0);
+  c.upper0 = Eigen::Vector2d(1.0, 1.0);
+  c.fitted_speed = Eigen::Vector2d(1.0, 0.0);
+  Eigen::Vector2d qd(0.8, 5.0), qdd(0.0, 0.0), lo, up;
+  c.validate();
+  c.bounds(qd, qdd, lo, up);
+  CHECK_NEAR(up[0], 1.0, 1e-12);
+  CHECK_NEAR(lo[0], -3.0, 1e-12);
+  CHECK_NEAR(up[1], 1.0, 1e-12);  // joint 2: off
+  qd[0] = -1.5;  // 1.5x the fitted speed: centre -1, half-width 2 -> 3
+  c.bounds(qd, qdd, lo, up);
+  CHECK_NEAR(up[0], 2.0, 1e-12);
+  CHECK_NEAR(lo[0], -4.0, 1e-12);
+  mbcd::TimeVaryingThresholdDetector det(c);
+  Eigen::Vector2d tau(1.5, 0.0);  // beyond the fitted band, inside the extrapolated one
+  CHECK(det.step(tau, qd, qdd, 0.0) == DetectionStatus::kClear);
+  tau[0] = 2.0 + 1e-9;
+  CHECK(det.step(tau, qd, qdd, 0.001) == DetectionStatus::kDetected);
+  bool threw = false;
+  try {
+    c.fitted_speed[1] = -1.0;
+    c.validate();
+  } catch (const std::invalid_argument&) {
+    threw = true;
+  }
+  CHECK(threw);
+}
+
 int main() {
   test_exact_sample_and_latch();
   test_min_duration();
@@ -514,6 +546,7 @@ int main() {
   test_multi_rearm_one_event_per_excursion();
   test_multi_single_channel_equals_bare();
   test_time_varying();
+  test_time_varying_extrapolated_speed();
   test_band_pass_gain();
   test_no_allocation();
   return mbcd_test::finish("test_detection");

@@ -180,6 +180,8 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     motion.lower_qdd = to_vector(one(f, "lower_qdd", path, N));
     motion.lower_reversal = to_vector(one(f, "lower_reversal", path, N));
     motion.reversal_velocity = scalar(f, "reversal_velocity", path);
+    // absent (a file written before it): the bounds are not widened beyond the fitted speed
+    if (f.count("fitted_speed")) motion.fitted_speed = to_vector(one(f, "fitted_speed", path, N));
   }
   motion.min_duration = f.count("min_duration") ? static_cast<int>(scalar(f, "min_duration", path)) : 1;
   mbcd::StandstillConfig c = mbcd::StandstillConfig::from_time_varying(motion);

@@ -100,6 +100,7 @@ void TimeVaryingThresholdConfig::validate() const {
                                 std::to_string(reversal_velocity));
   }
   check_min_duration(min_duration);
+  check_vector(fitted_speed, n, "fitted_speed", true, true);
 }
 
 void TimeVaryingThresholdConfig::bounds(const ConstVectorRef& qd, const ConstVectorRef& qdd, VectorRef lower,
@@ -111,6 +112,13 @@ void TimeVaryingThresholdConfig::bounds(const ConstVectorRef& qd, const ConstVec
     const double r = (upper_reversal.size() || lower_reversal.size()) ? std::exp(-v / reversal_velocity) : 0.0;
     upper[i] = upper0[i] + coef(upper_qd, i) * v + coef(upper_qdd, i) * a + coef(upper_reversal, i) * r;
     lower[i] = lower0[i] - (coef(lower_qd, i) * v + coef(lower_qdd, i) * a + coef(lower_reversal, i) * r);
+    // faster than any sample of the fit data: the band is extrapolated, widened about its centre
+    const double vf = coef(fitted_speed, i);
+    if (vf > 0.0 && v > vf) {
+      const double c = 0.5 * (upper[i] + lower[i]), h = 0.5 * (upper[i] - lower[i]) * (v / vf);
+      upper[i] = c + h;
+      lower[i] = c - h;
+    }
   }
 }
 

@@ -58,7 +58,8 @@ mbcd::TimeVaryingThresholdConfig tv_config(const Eigen::VectorXd& lower0, const 
                                            const OptVec& upper_qd, const OptVec& upper_qdd,
                                            const OptVec& upper_reversal, const OptVec& lower_qd,
                                            const OptVec& lower_qdd, const OptVec& lower_reversal,
-                                           double reversal_velocity, int min_duration) {
+                                           double reversal_velocity, int min_duration,
+                                           const OptVec& fitted_speed) {
   mbcd::TimeVaryingThresholdConfig c;
   c.lower0 = lower0;
   c.upper0 = upper0;
@@ -70,6 +71,7 @@ mbcd::TimeVaryingThresholdConfig tv_config(const Eigen::VectorXd& lower0, const 
   c.lower_reversal = opt(lower_reversal);
   c.reversal_velocity = reversal_velocity;
   c.min_duration = min_duration;
+  c.fitted_speed = opt(fitted_speed);
   return c;
 }
 
@@ -128,18 +130,23 @@ void bind_detection(nb::module_& m) {
   nb::class_<mbcd::TimeVaryingThresholdDetector>(
       m, "TimeVaryingThresholdDetector",
       "Bounds growing with the motion (Sotoudehnejad et al. 2012): upper = upper0 + a|qd| + c|qdd| + "
-      "d exp(-|qd|/v0), lower = lower0 - (a'|qd| + c'|qdd| + d' exp(-|qd|/v0)); N*m, qd rad/s, qdd rad/s^2.")
+      "d exp(-|qd|/v0), lower = lower0 - (a'|qd| + c'|qdd| + d' exp(-|qd|/v0)); N*m, qd rad/s, qdd rad/s^2. "
+      "fitted_speed (n,) rad/s (None: off; 0: off for that joint): beyond it the band widens about its centre "
+      "by |qd| / fitted_speed (extrapolated bounds).")
       .def("__init__",
            [](mbcd::TimeVaryingThresholdDetector* self, const Eigen::VectorXd& lower0, const Eigen::VectorXd& upper0,
               const OptVec& upper_qd, const OptVec& upper_qdd, const OptVec& upper_reversal, const OptVec& lower_qd,
-              const OptVec& lower_qdd, const OptVec& lower_reversal, double reversal_velocity, int min_duration) {
+              const OptVec& lower_qdd, const OptVec& lower_reversal, double reversal_velocity, int min_duration,
+              const OptVec& fitted_speed) {
              new (self) mbcd::TimeVaryingThresholdDetector(tv_config(lower0, upper0, upper_qd, upper_qdd,
                                                                      upper_reversal, lower_qd, lower_qdd,
-                                                                     lower_reversal, reversal_velocity, min_duration));
+                                                                     lower_reversal, reversal_velocity, min_duration,
+                                                                     fitted_speed));
            },
            "lower0"_a, "upper0"_a, "upper_qd"_a = nb::none(), "upper_qdd"_a = nb::none(),
            "upper_reversal"_a = nb::none(), "lower_qd"_a = nb::none(), "lower_qdd"_a = nb::none(),
-           "lower_reversal"_a = nb::none(), "reversal_velocity"_a = 0.05, "min_duration"_a = 1)
+           "lower_reversal"_a = nb::none(), "reversal_velocity"_a = 0.05, "min_duration"_a = 1,
+           "fitted_speed"_a = nb::none())
       .def("step",
            [](mbcd::TimeVaryingThresholdDetector& d, const CVec& tau_d, const CVec& qd, const CVec& qdd, double t) {
              mbcd::py::check_size(tau_d.size(), d.nv(), "tau_d");

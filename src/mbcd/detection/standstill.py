@@ -581,7 +581,8 @@ class StandstillThresholds(_Base):
     def to_dict(self) -> dict:
         d = self._header()
         m = self.motion.to_dict()
-        d.update(motion={k: m[k] for k in ("lower0", "upper0", "upper_coef", "lower_coef", "reversal_velocity")},
+        d.update(motion={k: m[k] for k in ("lower0", "upper0", "upper_coef", "lower_coef", "reversal_velocity",
+                                           "fitted_speed") if k in m},
                  rest_bound=[None if math.isinf(v) else float(v) for v in self.rest_bound],  # null: no band
                  rest_velocity=self.rest_velocity,
                  command=None if self.command_tolerance is None else "target_current",
@@ -606,6 +607,7 @@ class StandstillThresholds(_Base):
         motion = TimeVaryingThresholds(m["lower0"], m["upper0"], [u["qd"], u["qdd"], u["reversal"]],
                                        [lo["qd"], lo["qdd"], lo["reversal"]],
                                        reversal_velocity=m.get("reversal_velocity", DEFAULT_REVERSAL_VELOCITY),
+                                       fitted_speed=m.get("fitted_speed"),
                                        margin=common.get("margin", DEFAULT_MARGIN),
                                        min_duration=common.get("min_duration", 1))
         drift = d.get("drift_time")

@@ -415,7 +415,7 @@ def load_thresholds_dict(d: dict, file=None):
             return TimeVaryingThresholds(d["lower0"], d["upper0"],
                                          [u["qd"], u["qdd"], u["reversal"]], [lo["qd"], lo["qdd"], lo["reversal"]],
                                          reversal_velocity=d.get("reversal_velocity", DEFAULT_REVERSAL_VELOCITY),
-                                         **common)
+                                         fitted_speed=d.get("fitted_speed"), **common)
         if d.get("type") == "standstill":  # mbcd.detection.standstill
             from .standstill import StandstillThresholds
 

@@ -6,7 +6,9 @@ compatibility checks are those of :mod:`mbcd.detection.thresholds`).
     lower_i(t) = l0_i - (a'_i |qd_i| + c'_i |qdd_i| + d'_i exp(-|qd_i| / v0))
 
 (qd rad/s, qdd rad/s^2, coefficients >= 0), evaluated per sample by the C++
-``mbcd::TimeVaryingThresholdDetector``.
+``mbcd::TimeVaryingThresholdDetector``. Beyond the largest |qd_i| of the fit data
+(``fitted_speed_i``, recorded by both fits) the bounds are extrapolated: the band widens about
+its centre (upper + lower) / 2 by the factor |qd_i| / fitted_speed_i.
 """
 from __future__ import annotations
 
@@ -25,13 +27,18 @@ class TimeVaryingThresholds(_Base):
     """Motion-dependent bounds (Sotoudehnejad et al. 2012); see the module docstring.
 
     ``lower0``/``upper0`` N*m; ``upper_coef``/``lower_coef`` (3, n): rows a (N*m*s/rad),
-    c (N*m*s^2/rad), d (N*m), all >= 0; ``reversal_velocity`` v0 rad/s."""
+    c (N*m*s^2/rad), d (N*m), all >= 0; ``reversal_velocity`` v0 rad/s; ``fitted_speed`` (n,)
+    rad/s or None (off; 0: off for that joint): the largest |qd_i| of the fit data, beyond which
+    the band is extrapolated and widens about its centre by |qd_i| / fitted_speed_i (the model's
+    error in motion grows with speed: measured on the virtual Panda, joint 4 fitted up to 1.00
+    rad/s, its two held-out false alarms in 60 min came at 1.12-1.13 rad/s)."""
 
     lower0: np.ndarray
     upper0: np.ndarray
     upper_coef: np.ndarray
     lower_coef: np.ndarray
     reversal_velocity: float = DEFAULT_REVERSAL_VELOCITY
+    fitted_speed: np.ndarray | None = None
     type: ClassVar[str] = "time_varying"
 
     def __post_init__(self):
@@ -40,6 +47,8 @@ class TimeVaryingThresholds(_Base):
         n = self.upper0.size
         self.upper_coef = np.asarray(self.upper_coef, float).reshape(3, n)
         self.lower_coef = np.asarray(self.lower_coef, float).reshape(3, n)
+        if self.fitted_speed is not None:
+            self.fitted_speed = np.asarray(self.fitted_speed, float).reshape(-1)
 
     @property
     def n_joints(self) -> int:
@@ -115,8 +124,9 @@ class TimeVaryingThresholds(_Base):
         info = {"runs": [{"source": r.source, "samples": int(r.t.size), "duration": r.duration} for r in rs],
                 "observed_min": lo.tolist(), "observed_max": hi.tolist(), "settling_time": settling_time,
                 "terms": list(terms)}
-        return cls(lo0, up0, ucoef, lcoef, reversal_velocity=float(reversal_velocity), margin=float(margin),
-                   min_duration=int(min_duration), model=model, observer=observer, filter=filter, fit_info=info)
+        return cls(lo0, up0, ucoef, lcoef, reversal_velocity=float(reversal_velocity), fitted_speed=V.max(axis=0),
+                   margin=float(margin), min_duration=int(min_duration), model=model, observer=observer,
+                   filter=filter, fit_info=info)
 
     @classmethod
     def fit_friction_aware(cls, runs, coulomb, *, margin: float = DEFAULT_MARGIN,
@@ -186,8 +196,8 @@ class TimeVaryingThresholds(_Base):
             info["rate_counted_over"] = "samples with |qd_i| > reversal velocity (all if joint i never moves)"
             margin = 0.0
         return cls(lower0, upper0, coef, coef.copy(), reversal_velocity=float(reversal_velocity),
-                   margin=float(margin), min_duration=int(min_duration), model=model, observer=observer,
-                   filter=filter, fit_info=info)
+                   fitted_speed=V.max(axis=0), margin=float(margin), min_duration=int(min_duration), model=model,
+                   observer=observer, filter=filter, fit_info=info)
 
     def to_dict(self) -> dict:
         d = self._header()
@@ -197,6 +207,8 @@ class TimeVaryingThresholds(_Base):
                  lower_coef={"qd": self.lower_coef[0].tolist(), "qdd": self.lower_coef[1].tolist(),
                              "reversal": self.lower_coef[2].tolist()},
                  reversal_velocity=self.reversal_velocity)
+        if self.fitted_speed is not None:  # absent: not extrapolated (files written before it)
+            d["fitted_speed"] = self.fitted_speed.tolist()
         return d
 
     def detector(self):
@@ -207,7 +219,8 @@ class TimeVaryingThresholds(_Base):
         return _core.TimeVaryingThresholdDetector(
             self.lower0, self.upper0, upper_qd=u[0], upper_qdd=u[1], upper_reversal=u[2],
             lower_qd=lc[0], lower_qdd=lc[1], lower_reversal=lc[2],
-            reversal_velocity=self.reversal_velocity, min_duration=self.min_duration)
+            reversal_velocity=self.reversal_velocity, min_duration=self.min_duration,
+            fitted_speed=self.fitted_speed)
 
     channel = detector
 

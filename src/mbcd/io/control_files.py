@@ -47,6 +47,9 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
     upper_qd n, upper_qdd n, upper_reversal n  a (N*m*s/rad), c (N*m*s^2/rad), d (N*m), >= 0
     lower_qd n, lower_qdd n, lower_reversal n  the same for the lower bound (widen downwards)
     reversal_velocity v0                       rad/s (> 0)
+    fitted_speed n                             rad/s (>= 0; 0: off), optional: the largest |qd_i| of
+                                               the fit data; beyond it the band widens about its
+                                               centre by |qd_i| / fitted_speed_i (absent: off)
 
   upper_i = upper0_i + upper_qd_i |qd_i| + upper_qdd_i |qdd_i| + upper_reversal_i exp(-|qd_i|/v0),
   lower_i = lower0_i - (lower_qd_i |qd_i| + lower_qdd_i |qdd_i| + lower_reversal_i exp(-|qd_i|/v0)).
@@ -311,9 +314,10 @@ def write_threshold_file(path, lower, upper, min_duration: int = 1, *, gain: Opt
                               comments=comments, overwrite=overwrite)
 
 
-def time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity) -> list:
+def time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity, fitted_speed=None) -> list:
     """The checked rows of a ``time_varying`` config: ``lower0``/``upper0`` (n,) N*m,
-    ``upper_coef`` / ``lower_coef`` (3, n) rows qd, qdd, reversal (>= 0), ``reversal_velocity`` rad/s."""
+    ``upper_coef`` / ``lower_coef`` (3, n) rows qd, qdd, reversal (>= 0), ``reversal_velocity`` rad/s,
+    ``fitted_speed`` (n,) rad/s (>= 0) or None (no row)."""
     up0 = _vec("upper0", upper0, None, path)
     n = up0.size
     lo0 = _vec("lower0", lower0, n, path)
@@ -328,7 +332,10 @@ def time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_vel
     v0 = _scalar("reversal_velocity", reversal_velocity, path, lo=0.0)
     if not v0 > 0:
         raise InputError(f"reversal_velocity {v0!r} rad/s; expected > 0", file=path)
-    return rows + [("reversal_velocity", v0)]
+    rows.append(("reversal_velocity", v0))
+    if fitted_speed is not None:
+        rows.append(("fitted_speed", _vec("fitted_speed", fitted_speed, n, path, nonneg=True)))
+    return rows
 
 
 def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float,
@@ -343,14 +350,15 @@ def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, rev
 def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
                     rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
                     drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None,
-                    settle_gate: float = 0.0, settle_gate_floor=None, rest_only: bool = False) -> list:
+                    settle_gate: float = 0.0, settle_gate_floor=None, rest_only: bool = False,
+                    fitted_speed=None) -> list:
     """The checked rows of a ``standstill`` config (module docstring): the motion config as
     :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
     N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row);
     ``settle_gate`` (0 or inf: off, no row); ``settle_gate_floor`` (n,) N*m or None (no floor:
     no row; no row either while the gate is off); ``rest_only`` (a ``rest_only 1`` row; false: no
-    row)."""
-    rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity)
+    row); ``fitted_speed`` of the motion config (:func:`time_varying_rows`)."""
+    rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity, fitted_speed)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
              ("rest_velocity", _scalar("rest_velocity", rest_velocity, path)),

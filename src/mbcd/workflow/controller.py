@@ -161,7 +161,7 @@ def _channel_rows(thr, gain: float, name: str, path):
             fa = (thr.fit_info or {}).get("scheme") == "friction_aware"
             kind = "friction-aware bounds (band of the moving samples + fc at rest)" if fa else \
                 "time-varying bounds (LP fit)"
-            rows = time_varying_rows(*tv, m.reversal_velocity)
+            rows = time_varying_rows(*tv, m.reversal_velocity, m.fitted_speed)
         else:
             kind = ("standstill-aware, rest band only" if thr.rest_only else
                     "standstill-aware bounds (motion config + rest band)")
@@ -171,7 +171,7 @@ def _channel_rows(thr, gain: float, name: str, path):
                                    drift_time=thr.drift_time, drift_gate=thr.drift_gate,
                                    command_tolerance=thr.command_tolerance, creep_velocity=thr.creep_velocity,
                                    settle_gate=thr.settle_gate, settle_gate_floor=thr.settle_gate_floor,
-                                   rest_only=thr.rest_only)
+                                   rest_only=thr.rest_only, fitted_speed=m.fitted_speed)
     filt = filter_row(path, thr.filter)
     if filt is not None:
         key, (a, b) = filt

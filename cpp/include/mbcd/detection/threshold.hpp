@@ -82,6 +82,11 @@ struct TimeVaryingThresholdConfig {
   Vector lower_qd, lower_qdd, lower_reversal;  ///< the same for the lower bound (widen downwards)
   double reversal_velocity = 0.05;   ///< v0, rad/s (> 0)
   int min_duration = 1;
+  /// rad/s per joint, or empty: off. The largest |qd_i| of the fit data: beyond it the bounds
+  /// are extrapolated, so the band (its half-width about its centre) grows by |qd_i| /
+  /// fitted_speed_i (the model's error in motion grows with speed: viscous friction, Coriolis
+  /// terms). 0: off for joint i.
+  Vector fitted_speed;
 
   static TimeVaryingThresholdConfig from_static(const StaticThresholdConfig& s);
   void validate() const;
