@@ -260,12 +260,12 @@ def fit_channels(channels: Sequence[Channel], logs, im, model_path, options: Fit
         K = _drive_gains(im, logs)
         commands = _commands(logs, K)
     model_id = model_path_identity(im, model_path)
+    from ..detection.standstill import LOW_PASS_MIN_NARROWING, as_low_pass_channel
+
     fits, fitted = [], {}
     for ch, runs in zip(channels, per_channel):
         thr = _fit_one(ch, runs, commands, im, options, model_id)
         if ch.name in companions:  # a low-pass channel: rest-only, on the joints it narrows
-            from ..detection.standstill import LOW_PASS_MIN_NARROWING, as_low_pass_channel
-
             parent = companions[ch.name]
             thr = as_low_pass_channel(thr, fitted[parent])
             if thr is None:
