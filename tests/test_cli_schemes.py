@@ -177,6 +177,28 @@ def test_standstill_round_trip_finds_a_push_on_a_held_arm_sooner(d):
         assert _detect(d / "ss.json", d / run)["detected"] is False
 
 
+def test_standstill_tunings_from_the_cli(d, tmp_path):
+    """`thresholds --creep-factor/--settle-gate/--gate-floor/--low-pass-channel` reach the fit
+    (issue 11, CLI parity): 0 turns each rule off, a value is stored; with another scheme they
+    are refused in one line."""
+    args = ("thresholds", "--model", d / "model.json", "--gain", 30, "--data", d / "free1.csv", d / "hold1.csv",
+            d / "hold2.csv")
+    mbcd(*args, "--creep-factor", 0, "--settle-gate", 0, "--low-pass-channel", 0, "--out", tmp_path / "off.json")
+    off = json.loads((tmp_path / "off.json").read_text())
+    assert off["type"] == "standstill" and "creep_velocity" not in off and "settle_gate" not in off
+    mbcd(*args, "--settle-gate", 0.4, "--gate-floor", 5, "--low-pass-channel", 0, "--out", tmp_path / "f.json")
+    f = json.loads((tmp_path / "f.json").read_text())
+    assert f["settle_gate"] == 0.4 and f["creep_velocity"]
+    sigma = np.asarray(f["fit"]["rest_noise_sigma"])
+    np.testing.assert_allclose([np.inf if v is None else v for v in f["settle_gate_floor"]], 5 * sigma, rtol=1e-12)
+    # a gate at a quarter of the band with no noise floor: white noise never lets the arm settle;
+    # the one-line error says so (not that the tunings need another scheme)
+    p = mbcd(*args, "--settle-gate", 0.25, "--gate-floor", 0, "--out", tmp_path / "g.json", check=False)
+    _one_line_error(p, "hold still for", "3 s")
+    p = mbcd(*args, "--scheme", "static", "--settle-gate", 0.5, "--out", tmp_path / "x.json", check=False)
+    _one_line_error(p, "--settle-gate", "--scheme standstill")
+
+
 def test_false_alarm_rate_writes_bounds_and_prints_the_predicted_rate(d):
     p = mbcd("thresholds", "--scheme", "static", "--model", d / "model.json", "--gain", 30, "--false-alarm-rate", 1,
              "--data", d / "free1.csv", d / "free2.csv", "--out", d / "far.json", "--json")
@@ -233,7 +255,10 @@ def test_refusals_are_one_line_with_exit_2(d, tmp_path):
         (("thresholds", *m, "--observer", "ndob", "--gain", 30, *free, "--out", out), ("--gain", "momentum", "ndob")),
         (("thresholds", *m, "--observer", "ndob:beta", *free, "--out", out), ("'beta' is not key=value",)),
         (("thresholds", *m, "--observer", "ndob:gain=3", *free, "--out", out), ("ndob observer takes no tuning 'gain'",)),
-        (("thresholds", *m, "--rest-velocity", 0.02, *free, "--out", out), ("--rest-velocity", "--scheme standstill")),
+        # the default scheme (auto) with a standstill tuning on runs that never hold still: the reason
+        (("thresholds", *m, "--rest-velocity", 0.02, *free, "--out", out), ("hold still for", "3 s")),
+        (("thresholds", *m, "--scheme", "friction-aware", "--rest-velocity", 0.02, *free, "--out", out),
+         ("--rest-velocity", "--scheme standstill")),
         (("thresholds", *m, "--two-channel", *free, "--out", out), ("--two-channel needs --band-pass",)),
         (("thresholds", *m, "--band-pass", "20:1", *free, "--out", out), ("F_LOW < F_HIGH",)),
         (("thresholds", *m, "--margin", 0.1, "--false-alarm-rate", 1, *free, "--out", out), ("one of them",)),

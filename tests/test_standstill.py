@@ -398,7 +398,7 @@ def test_fit_options_creep_factor_is_checked():
     FitOptions(scheme="auto", creep_factor=2.0).check()
     with pytest.raises(InputError, match="creep_factor"):
         FitOptions(scheme="standstill", creep_factor=-1.0).check()
-    with pytest.raises(InputError, match="creep_factor tune the standstill scheme"):
+    with pytest.raises(InputError, match="--creep-factor tune the standstill scheme"):
         FitOptions(scheme="friction-aware", creep_factor=1.5).check()
 
 
@@ -555,7 +555,7 @@ def test_fit_options_settle_gate_is_checked():
         with pytest.raises(InputError, match="gate_floor_factor"):
             FitOptions(scheme="standstill", gate_floor_factor=bad).check()
     FitOptions(scheme="standstill", gate_floor_factor=4.0).check()
-    with pytest.raises(InputError, match="gate_floor_factor tune the standstill scheme"):
+    with pytest.raises(InputError, match="--gate-floor tune the standstill scheme"):
         FitOptions(scheme="static", gate_floor_factor=4.0).check()
-    with pytest.raises(InputError, match="settle_gate tune the standstill scheme"):
+    with pytest.raises(InputError, match="--settle-gate tune the standstill scheme"):
         FitOptions(scheme="friction-aware", settle_gate=0.5).check()

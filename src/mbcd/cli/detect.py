@@ -48,6 +48,18 @@ def thresholds(
                                                   "|qd| <= this, rad/s (default 0.01)"),
     settle_time: Optional[float] = typer.Option(None, "--settle-time", help="standstill: s at rest after a stop "
                                                 "before the baseline is captured (default 1)"),
+    creep_factor: Optional[float] = typer.Option(
+        None, "--creep-factor", metavar="F",
+        help="standstill: while settling, |qd| above F x the settled arm's velocity-noise ceiling of the fit runs "
+             "restarts the settle timer (default 1.5; 0: no creep rule)"),
+    settle_gate: Optional[float] = typer.Option(
+        None, "--settle-gate", metavar="G",
+        help="standstill: while settling, |tau_d - baseline| above G x the rest band (or the noise floor) restarts "
+             "the settle timer (default 0.5; 0: off)"),
+    gate_floor: Optional[float] = typer.Option(
+        None, "--gate-floor", metavar="K",
+        help="standstill: the settle gate's noise floor, K x the fit runs' at-rest sigma of tau_d (default 6; "
+             "0: none)"),
     low_pass_channel: Optional[float] = typer.Option(
         None, "--low-pass-channel", metavar="HZ",
         help="standstill: each observer channel gets a second one, its estimate low-passed at HZ (2nd-order "
@@ -69,7 +81,8 @@ def thresholds(
 
     sign, sign_v = _detection_sign(detection_friction_sign)
     options = FitOptions(scheme, margin, false_alarm_rate, min_duration, rest_velocity, settle_time,
-                         friction_sign=sign, friction_sign_velocity=sign_v, low_pass_channel=low_pass_channel)
+                         friction_sign=sign, friction_sign_velocity=sign_v, creep_factor=creep_factor,
+                         settle_gate=settle_gate, gate_floor_factor=gate_floor, low_pass_channel=low_pass_channel)
     with Progress(transient=True, console=err_console) as progress:
         task = progress.add_task("observer", total=None)
         fit = fit_thresholds(model, opt.runs(ctx, data), out, options, observers=observer,

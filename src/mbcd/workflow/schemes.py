@@ -110,13 +110,17 @@ class FitOptions:
                 raise InputError(f"--false-alarm-rate is not available for --scheme {self.scheme} (its LP fit "
                                  f"has no tail model); expected --scheme {', '.join(_RATE_SCHEMES)}, or --margin")
         if self.scheme not in ("standstill", "auto"):
-            given = [o for o, v in (("--rest-velocity", self.rest_velocity), ("--settle-time", self.settle_time),
-                                    ("creep_factor", self.creep_factor), ("settle_gate", self.settle_gate),
-                                    ("gate_floor_factor", self.gate_floor_factor),
-                                    ("--low-pass-channel", self.low_pass_channel))
-                     if v is not None]
+            given = _standstill_tunings(self)
             if given:
                 raise InputError(f"{' and '.join(given)} tune the standstill scheme; expected --scheme standstill")
+
+
+def _standstill_tunings(options: FitOptions) -> list:
+    """The CLI names of the standstill-only options that ``options`` sets."""
+    return [o for o, v in (("--rest-velocity", options.rest_velocity), ("--settle-time", options.settle_time),
+                           ("--creep-factor", options.creep_factor), ("--settle-gate", options.settle_gate),
+                           ("--gate-floor", options.gate_floor_factor),
+                           ("--low-pass-channel", options.low_pass_channel)) if v is not None]
 
 
 @dataclass
@@ -359,6 +363,8 @@ def _fit_auto(channels, logs, im, model_path, options: FitOptions, progress) -> 
         try:
             return fit_channels(channels, logs, im, model_path, replace(options, scheme="standstill"), progress)
         except NoRestError as exc:
+            if _standstill_tunings(options):  # asked for standstill tunings: say why there is no standstill fit
+                raise
             note = f"scheme auto: friction-aware, not standstill: {exc}"
     else:
         note = ("scheme auto: friction-aware, not standstill: the runs carry no target currents (i_target), so a "
