@@ -52,14 +52,21 @@ def test_parameter_and_threshold_files_round_trip_exactly(tmp_path):
         write_threshold_file(tmp_path / "bad.txt", up, lo)
 
 
-def test_export_cpp_refuses_what_the_example_cannot_run(tmp_path):
+def _nominal_model_and_noise(path, seed: int):
+    """The nominal UR10e written as a model JSON at ``path``; its standard parameters and one
+    2 s collision-free run of N(0, 0.3) N*m estimates at 1 kHz, [(tau_d, t)]."""
     r = ur10e()
     pi = r.parameters.vector
     b = compute_base_parameters(r)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, method="nominal").to_json(tmp_path / "m.json")
-    rng = np.random.default_rng(0)
+    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, method="nominal").to_json(path)
+    rng = np.random.default_rng(seed)
     t = np.arange(2000) * 1e-3
-    runs = [(rng.normal(0, 0.3, (2000, 6)), t)]
+    return pi, [(rng.normal(0, 0.3, (2000, 6)), t)]
+
+
+def test_export_cpp_refuses_what_the_example_cannot_run(tmp_path):
+    pi, runs = _nominal_model_and_noise(tmp_path / "m.json", seed=0)
+    t = runs[0][1]
     ident = dict(model=model_identity("ur10e", pi), observer=observer_identity("ndob", {"beta": 30.0}))
     StaticThresholds.fit(runs, **ident).to_json(tmp_path / "ndob.json")
     qd = np.tile(np.sin(t)[:, None], 6)
@@ -325,13 +332,7 @@ def test_export_cpp_writes_the_pre_filter_rows_and_refuses_other_filter_kinds(tm
     from mbcd.io.control_files import filter_spec
     from mbcd.workflow.controller import export_controller
 
-    r = ur10e()
-    pi = r.parameters.vector
-    b = compute_base_parameters(r)
-    IdentifiedModel("ur10e", None, pi, b.to_base(pi), b, method="nominal").to_json(tmp_path / "m.json")
-    rng = np.random.default_rng(1)
-    t = np.arange(2000) * 1e-3
-    runs = [(rng.normal(0, 0.3, (2000, 6)), t)]
+    pi, runs = _nominal_model_and_noise(tmp_path / "m.json", seed=1)
     ident = dict(model=model_identity("ur10e", pi), observer=observer_identity("momentum", {"gain": 30.0}))
     bp = band_pass_spec(2.0, 40.0)
     StaticThresholds.fit(runs, filter=bp, **ident).to_json(tmp_path / "bp.json")

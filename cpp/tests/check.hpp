@@ -35,6 +35,18 @@ inline int finish(const char* name) {
 #define CHECK_NEAR(a, b, tol)                                                                      \
   ::mbcd_test::check(std::abs((a) - (b)) <= (tol), #a " ~ " #b, __FILE__, __LINE__,               \
                      "(" + std::to_string(a) + " vs " + std::to_string(b) + ", tol " + std::to_string(tol) + ")")
+// CHECK_THROWS(statement, exception type): the statement throws that exception (e.g. a config
+// refused at setup)
+#define CHECK_THROWS(stmt, exc)                                          \
+  do {                                                                   \
+    bool threw_ = false;                                                 \
+    try {                                                                \
+      stmt;                                                              \
+    } catch (const exc&) {                                               \
+      threw_ = true;                                                     \
+    }                                                                    \
+    ::mbcd_test::check(threw_, "throws: " #stmt, __FILE__, __LINE__);    \
+  } while (0)
 // printf-style message: CHECKF(cond, "fmt", args...)
 #define CHECKF(cond, ...)                                                  \
   do {                                                                     \

@@ -406,22 +406,10 @@ void test_time_varying() {
   tau[0] = 4.0 + 1e-9;
   CHECK(det.step(tau, qd, qdd, 0.001) == DetectionStatus::kDetected);
   // invalid config is refused at setup
-  bool threw = false;
-  try {
-    c.upper_qd[1] = -1.0;
-    mbcd::TimeVaryingThresholdDetector bad(c);
-  } catch (const std::invalid_argument&) {
-    threw = true;
-  }
-  CHECK(threw);
-  threw = false;
-  try {
-    auto s = make_static(0);
-    mbcd::StaticThresholdDetector bad(s);
-  } catch (const std::invalid_argument&) {
-    threw = true;
-  }
-  CHECK(threw);
+  c.upper_qd[1] = -1.0;
+  CHECK_THROWS(mbcd::TimeVaryingThresholdDetector bad(c), std::invalid_argument);
+  const auto s0 = make_static(0);  // min_duration 0
+  CHECK_THROWS(mbcd::StaticThresholdDetector bad(s0), std::invalid_argument);
 }
 
 void test_band_pass_gain() {
@@ -526,14 +514,8 @@ void test_time_varying_extrapolated_speed() {
   CHECK(det.step(tau, qd, qdd, 0.0) == DetectionStatus::kClear);
   tau[0] = 2.0 + 1e-9;
   CHECK(det.step(tau, qd, qdd, 0.001) == DetectionStatus::kDetected);
-  bool threw = false;
-  try {
-    c.fitted_speed[1] = -1.0;
-    c.validate();
-  } catch (const std::invalid_argument&) {
-    threw = true;
-  }
-  CHECK(threw);
+  c.fitted_speed[1] = -1.0;
+  CHECK_THROWS(c.validate(), std::invalid_argument);
 }
 
 int main() {

@@ -282,13 +282,7 @@ void test_creep_off_is_the_old_detector() {
                           Eigen::VectorXd::Constant(2, std::numeric_limits<double>::quiet_NaN())}) {
     mbcd::StandstillConfig c = make_config();
     c.creep_velocity = bad;
-    bool threw = false;
-    try {
-      mbcd::StandstillDetector d(c);
-    } catch (const std::invalid_argument&) {
-      threw = true;
-    }
-    CHECK(threw);
+    CHECK_THROWS(mbcd::StandstillDetector d(c), std::invalid_argument);
   }
 }
 
@@ -387,13 +381,7 @@ void test_settle_gate_off_is_the_old_detector() {
   for (double bad : {-0.1, std::numeric_limits<double>::quiet_NaN()}) {
     mbcd::StandstillConfig c = make_config();
     c.settle_gate = bad;
-    bool threw = false;
-    try {
-      mbcd::StandstillDetector det(c);
-    } catch (const std::invalid_argument&) {
-      threw = true;
-    }
-    CHECK(threw);
+    CHECK_THROWS(mbcd::StandstillDetector det(c), std::invalid_argument);
   }
 }
 
@@ -461,13 +449,7 @@ void test_settle_gate_floor_moves_the_restart() {
   for (const Eigen::VectorXd& bad : bads) {
     mbcd::StandstillConfig c = noisy;
     c.settle_gate_floor = bad;
-    bool threw = false;
-    try {
-      mbcd::StandstillDetector det(c);
-    } catch (const std::invalid_argument&) {
-      threw = true;
-    }
-    CHECK(threw);
+    CHECK_THROWS(mbcd::StandstillDetector det(c), std::invalid_argument);
   }
 }
 

@@ -18,12 +18,16 @@ import numpy as np
 from ..errors import InputError
 
 
+#: the quality factor of a 2nd-order Butterworth low-pass (maximally flat: 1 / sqrt(2))
+BUTTERWORTH_Q = 0.7071067811865476
+
+
 def band_pass_spec(f_low: float, f_high: float) -> dict:
     """Spec of a band-pass between f_low and f_high (Hz): f0 = sqrt(f_low f_high), Q = f0/(f_high - f_low)."""
     return {"kind": "band_pass", "f_low": float(f_low), "f_high": float(f_high)}
 
 
-def low_pass_spec(f_cut: float, q: float = 0.7071067811865476) -> dict:
+def low_pass_spec(f_cut: float, q: float = BUTTERWORTH_Q) -> dict:
     """Spec of a 2nd-order low-pass with cut-off f_cut (Hz) and quality factor q."""
     return {"kind": "low_pass", "f_cut": float(f_cut), "q": float(q)}
 
@@ -50,7 +54,7 @@ def filter_settling_time(spec: dict | None) -> float:
         return 0.0
     kind = spec.get("kind")
     if kind == "low_pass":
-        w0, q = 2 * np.pi * float(spec["f_cut"]), float(spec.get("q", 0.7071067811865476))
+        w0, q = 2 * np.pi * float(spec["f_cut"]), float(spec.get("q", BUTTERWORTH_Q))
     elif kind == "band_pass":
         f0 = np.sqrt(float(spec["f_low"]) * float(spec["f_high"]))
         w0, q = 2 * np.pi * f0, f0 / (float(spec["f_high"]) - float(spec["f_low"]))
@@ -82,7 +86,7 @@ def make_filter(spec: dict, fs: float, n: int):
         if kind == "band_pass":
             return _core.BiquadFilter.band_pass(spec["f_low"], spec["f_high"], fs, n)
         if kind == "low_pass":
-            return _core.BiquadFilter.low_pass(spec["f_cut"], fs, n, spec.get("q", 0.7071067811865476))
+            return _core.BiquadFilter.low_pass(spec["f_cut"], fs, n, spec.get("q", BUTTERWORTH_Q))
     except KeyError as exc:
         raise InputError(f"filter spec {spec} lacks {exc.args[0]!r}") from exc
     except ValueError as exc:
@@ -103,7 +107,7 @@ def band_pass(tau_d, t, f_low: float, f_high: float) -> np.ndarray:
     return apply_filter(tau_d, t, band_pass_spec(f_low, f_high))
 
 
-def low_pass(tau_d, t, f_cut: float, q: float = 0.7071067811865476) -> np.ndarray:
+def low_pass(tau_d, t, f_cut: float, q: float = BUTTERWORTH_Q) -> np.ndarray:
     """2nd-order low-pass of tau_d (N, n) N*m with cut-off f_cut Hz."""
     return apply_filter(tau_d, t, low_pass_spec(f_cut, q))
 

@@ -74,6 +74,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..errors import FitError, InputError
+from .bandpass import BUTTERWORTH_Q
 from .time_varying import TimeVaryingThresholds
 from .thresholds import (DEFAULT_MARGIN, DEFAULT_REVERSAL_VELOCITY, _as_runs, _Base,
                          _check_runs)
@@ -628,7 +629,7 @@ class StandstillThresholds(_Base):
 
 
 def fit_low_pass_channel(runs, coulomb, f_cut: float = DEFAULT_LOW_PASS_CHANNEL, *,
-                         settling_time: float | None = None, q: float = 0.7071067811865476,
+                         settling_time: float | None = None, q: float = BUTTERWORTH_Q,
                          raw: "StandstillThresholds | None" = None,
                          min_narrowing: float = LOW_PASS_MIN_NARROWING, **fit_kw) -> "StandstillThresholds | None":
     """The standstill scheme's low-pass channel (:data:`DEFAULT_LOW_PASS_CHANNEL`): thresholds

@@ -207,7 +207,7 @@ def filter_row(path, spec) -> Optional[tuple]:
     if kind not in FILTER_KEYS:
         raise InputError(f"a '{kind}' filter of the estimate ({spec}); expected one of {', '.join(FILTER_KEYS)}",
                          file=path)
-    defaults = {"q": 0.7071067811865476}
+    defaults = {"q": 0.7071067811865476}  # mbcd.detection.bandpass.BUTTERWORTH_Q (io imports model only)
     try:
         values = [spec[k] if k in spec else defaults[k] for k in FILTER_KEYS[kind]]
     except KeyError as exc:

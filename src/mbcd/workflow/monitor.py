@@ -66,7 +66,7 @@ class _Channel:
         # source: index of the channel whose observer this one shares (its own index if none:
         # the standstill scheme's low-pass channel filters the raw channel's estimate)
         self.name, self.thr, self.obs, self.filt, self.source = name, thr, observer, filt, source
-        self.x = None
+        self.x = self.raw = None  # the last estimate after the pre-filter, and the observer's own
 
     def reset(self) -> None:
         self.obs.reset()
@@ -179,11 +179,10 @@ class Monitor:
         q = np.asarray(s.q, float)
         tau = self.torque(s)
         cmd = self.command(s)
-        raw = {}  # channel index -> the estimate of the observer it runs (each observer steps once)
         for i, c in enumerate(self.channels):
-            if c.source == i:
-                raw[i] = c.obs.step(q, qd, tau, dt)
-            x = raw[c.source]
+            if c.source == i:  # each observer steps once; a channel sharing it comes after it
+                c.raw = c.obs.step(q, qd, tau, dt)
+            x = self.channels[c.source].raw
             if c.filt is not None:
                 x = c.filt.step(x)
             c.x = x

@@ -299,8 +299,8 @@ def _with_low_pass(channels: Sequence[Channel], logs, options: FitOptions, notes
     f = DEFAULT_LOW_PASS_CHANNEL if not asked else float(options.low_pass_channel)
     if not f:
         return list(channels), {}
-    path, slow = min(logs, key=lambda pl: 1.0 / pl[1].dt)
-    rate = 1.0 / slow.dt
+    path, slowest = max(logs, key=lambda pl: pl[1].dt)
+    rate = 1.0 / slowest.dt
     if rate < 2.5 * f:
         msg = (f"no low-pass channel: the run is sampled at {rate:.4g} Hz, and a {f:g} Hz low-pass needs at least "
                f"{2.5 * f:.4g} Hz")
