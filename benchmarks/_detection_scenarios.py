@@ -140,7 +140,8 @@ def scenario(seed: int = 1, method: str = "sdp", robot: str = "ur10e", truth_see
             "stribeck_v_st": truth.stribeck.v_st}
     vi = study.identify_virtual(nominal, [runs.unloaded.log], dg.gains,
                                 C.sdp_attempts if method == "sdp" else ((method, None),), base=base,
-                                processing=cfg.id_processing, sign_velocity=truth.sign_velocity)
+                                processing=cfg.id_processing, sign_velocity=truth.sign_velocity,
+                                stribeck=C.id_stribeck)
     failed = [f"{m} {c}: {msg}" for m, c, msg in vi.failures]  # reported in the results, never hidden
     if not vi.ok:
         raise FitError("identification failed: " + "; ".join(failed))

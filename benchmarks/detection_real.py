@@ -218,7 +218,9 @@ def identified_model(data: Path = DATA, load_friction: bool = True):
     """The default SDP model of ID_FILE (``load_friction=False``: eq. 1's friction only, the
     model the paper's section 3.4 schemes were measured with before issue 14's second stop)."""
     log = read_ur31(data / ID_FILE, rows=ID_ROWS, drive_gains=K)
-    model, _ = identify(ur10e(), log, method="sdp", drive_gains=K, load_friction=load_friction)
+    # with the Stribeck term, as `mbcd identify` (on this run it keeps none: no joint shows a
+    # positive excess)
+    model, _ = identify(ur10e(), log, method="sdp", drive_gains=K, load_friction=load_friction, stribeck=True)
     return model
 
 

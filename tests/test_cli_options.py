@@ -156,6 +156,36 @@ def test_identify_takes_several_runs_after_one_data(runs, tmp_path):
     assert json.loads(out)["method"] == "ols"
 
 
+def test_identify_fits_the_stribeck_term_by_default_and_names_its_conflict_with_a_dead_band(runs, tmp_path):
+    """`mbcd identify` runs identify(stribeck=True) unless told --no-stribeck; the data here (the
+    nominal model's torque, no Stribeck term, 0.05 N*m sensor noise) give no joint the 5 % gain,
+    so the model is the linear one either way, and the --json summary says so. A dead-band sign
+    turns it off by default; asking for both is refused naming both options."""
+    import dataclasses
+
+    from mbcd.io import read_log, write_log
+
+    log = read_log(runs / "run1.csv")
+    a = tmp_path / "noisy.csv"
+    write_log(dataclasses.replace(log, tau=log.tau + np.random.default_rng(4).normal(0, 0.05, log.tau.shape)), a)
+    code, out, err = mbcd("identify", "--data", a, "--method", "ols", "--out", tmp_path / "on.json", "--json")
+    assert code == 0, err
+    st = json.loads(out)["stribeck"]
+    assert st["joints"] == [1, 2, 3, 4, 5, 6] and st["kept"] == [] and st["min_gain"] == 0.05
+    code, out, err = mbcd("identify", "--data", a, "--method", "ols", "--no-stribeck", "--out", tmp_path / "off.json",
+                          "--json")
+    assert code == 0 and json.loads(out)["stribeck"] is None, err
+    on, off = json.loads((tmp_path / "on.json").read_text()), json.loads((tmp_path / "off.json").read_text())
+    assert on["standard"] == off["standard"] and on["nonlinear_friction"] is None
+    code, out, err = mbcd("identify", "--data", a, "--method", "ols", "--friction-sign", "dead_band",
+                          "--out", tmp_path / "db.json", "--json")
+    assert code == 0 and json.loads(out)["stribeck"] is None, err
+    code, _, err = mbcd("identify", "--data", a, "--method", "ols", "--friction-sign", "dead_band", "--stribeck",
+                        "--out", tmp_path / "db2.json")
+    assert code == 2 and "dead_band" in err and "--friction-sign" in err and "Traceback" not in err
+    assert not (tmp_path / "db2.json").exists()
+
+
 def test_info_takes_data_like_the_other_commands(runs):
     f = runs / "run1.csv"
     code, positional, err = mbcd("info", f, "--json")

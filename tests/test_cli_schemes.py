@@ -298,7 +298,9 @@ def test_default_scheme_is_standstill_with_holds_and_friction_aware_without(d):
     s = json.loads(p.stdout)
     f = json.loads((d / "auto.json").read_text())
     assert s["scheme"] == "standstill" and f["type"] == "multi" and len(f["channels"]) == 2
-    assert all(c["type"] == "standstill" and c["margin"] == 0.5 for c in f["channels"])
+    # the low-pass channel's motion bounds take twice the margin, its rest band the margin itself
+    assert [(c["type"], c["margin"], c["fit"]["rest_margin"]) for c in f["channels"]] == \
+        [("standstill", 0.5, 0.5), ("standstill", 1.0, 0.5)]
     hit = _detect(d / "auto.json", d / "holdhit.csv")
     assert hit["detected"] and HOLD_ONSET < hit["first_time"] < HOLD_ONSET + 0.2
     p = mbcd("thresholds", *m, "--data", d / "free1.csv", d / "free2.csv", "--out", d / "auto2.json", "--json")

@@ -354,6 +354,75 @@ def test_cpp_collision_monitor_carries_load_dependent_friction(examples, tmp_pat
 
 
 @needs_cmake
+def test_cpp_collision_monitor_carries_the_stribeck_term(examples, tmp_path):
+    """A model with the Stribeck term of identify(stribeck=True) (it shares the standard fv, fc,
+    fo and the sign velocity; joints 1-3 here, fs = 1.3 fc, vst = 0.05 rad/s): `mbcd export-cpp`
+    writes its stribeck_fs / stribeck_vst rows (nan: no term), and the C++ program gives the
+    events of the Python path at the same samples on a moving, pushed arm; they differ from a
+    model without the term, so the rows are not ignored. A Stribeck model with its own Coulomb
+    term (fitted on jointwise runs) is refused naming it."""
+    from mbcd import sim
+    from mbcd.detection import load_thresholds
+    from mbcd.identification.friction import StribeckFriction
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.io import read_log
+    from mbcd.observers import make_observer
+    from test_cli_detect import mbcd
+
+    nominal = ur10e()
+    truth = sim.default_truth(nominal)
+    pi = truth.robot.parameters.vector
+    blk = pi.reshape(6, 14)
+    v = truth.sign_velocity
+    on = np.array([True, True, True, False, False, False])
+    nf = StribeckFriction(fv=blk[:, 11], fc=blk[:, 12], fs=1.3 * blk[:, 12], vs=np.full(6, v), vst=np.full(6, 0.05),
+                          fo=blk[:, 13], rms=np.where(on, 0.1, np.nan))
+    own = StribeckFriction(fv=blk[:, 11], fc=1.1 * blk[:, 12], fs=1.3 * blk[:, 12], vs=np.full(6, v),
+                           vst=np.full(6, 0.05), fo=blk[:, 13], rms=np.where(on, 0.1, np.nan))
+    for name, f in (("stribeck", nf), ("plain", None), ("own", own)):
+        m = IdentifiedModel.from_standard(nominal, pi, method="truth", drive_gains=truth.drive_gains,
+                                          friction_sign_velocity=v)
+        m.nonlinear_friction = f
+        m.to_json(tmp_path / f"{name}.json")
+    for name, seed, coll in (("free", 21, []), ("hit", 22, [sim.Push(t=3.0, link=3, force=60.0, rise=0.1)])):
+        write_log(sim.simulate(nominal, preset="ptp", duration=6.0, rate=500.0, seed=seed, collisions=coll).log,
+                  tmp_path / f"{name}.csv")
+    events = {}
+    for name in ("stribeck", "plain", "own"):
+        d = tmp_path / name
+        d.mkdir()
+        mbcd("thresholds", "--model", tmp_path / f"{name}.json", "--gain", 30, "--scheme", "static", "--margin", 0.0,
+             "--data", tmp_path / "free.csv", "--out", d / "thr.json")
+        if name == "own":
+            p = mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
+                     "--out-dir", d, check=False)
+            assert p.returncode == 2 and "own fc" in p.err and "own.json" in p.err and "--stribeck" in p.err, p.err
+            continue
+        info = json.loads(mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
+                               "--out-dir", d, "--json").stdout)
+        text = Path(info["params"]).read_text()
+        assert ("stribeck_fs " in text) == (name == "stribeck")
+        if name == "stribeck":
+            row = next(r for r in text.splitlines() if r.startswith("stribeck_fs ")).split()[1:]
+            assert [float(x) for x in row[:3]] == pytest.approx(1.3 * blk[:3, 12], rel=1e-15)
+            assert row[3:] == ["nan"] * 3
+        p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
+                            str(tmp_path / "hit.csv"), "--params", info["params"], "--gain", "30"],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        ev = _events(p.stdout)
+        im = IdentifiedModel.from_json(tmp_path / f"{name}.json")
+        hit = read_log(tmp_path / "hit.csv")
+        py = load_thresholds(d / "thr.json").detect(make_observer("momentum", im.robot(), gain=30.0).run(hit), hit.t,
+                                                    rearm=True)
+        assert ev and len(ev) == len(py.events), (name, ev, py.events)
+        for (t, _), e in zip(ev, py.events):
+            assert t == pytest.approx(e.time, abs=1e-6)
+        events[name] = ev
+    assert events["stribeck"] != events["plain"]
+
+
+@needs_cmake
 def test_cpp_collision_monitor_runs_a_low_pass_channel_like_python(examples, tmp_path):
     """A pre-filtered channel in the C++ loop: two standstill-aware channels on the same momentum
     observer (gain 30), one fitted on the raw estimate, one on its 20 Hz low-pass
@@ -383,7 +452,8 @@ def test_cpp_collision_monitor_runs_a_low_pass_channel_like_python(examples, tmp
     runs = {"free": ("ptp", 11, 10.0, []), "hold1": ("hold", 12, 6.0, []), "hold2": ("hold", 13, 6.0, []),
             "hold3": ("hold", 14, 6.0, []),
             "fast": ("hold", 17, 6.0, [sim.Push(t=4.0, link=4, force=60.0, rise=0.01)]),
-            "ramp": ("hold", 16, 6.0, [sim.Push(t=3.0, link=4, force=15.0, rise=2.5)])}
+            "ramp": ("hold", 16, 6.0, [sim.Push(t=3.0, link=4, force=15.0, rise=2.5)]),
+            "moving": ("ptp", 18, 6.0, [sim.Push(t=3.0, link=4, force=30.0, rise=0.3)])}
     logs, onsets = {}, {}
     for name, (preset, seed, duration, coll) in runs.items():
         log = sim.simulate(nominal, preset=preset, duration=duration, rate=500.0, seed=seed, collisions=coll).log
@@ -467,3 +537,20 @@ def test_cpp_collision_monitor_runs_a_low_pass_channel_like_python(examples, tmp
     assert p.returncode == 2 and "channel 2" in p.stderr and "low_pass cut-off 20" in p.stderr, p.stderr
     p = monitor("hold3", "--rate", "0")
     assert p.returncode == 2 and "--rate" in p.stderr and "> 0 Hz" in p.stderr, p.stderr
+
+    # per-joint rest-only (the standstill scheme's low-pass channel where it does not narrow the
+    # motion band): a `rest_only` row of n flags, read by the C++ program, the same events
+    lp.rest_only = np.array([False, True, False, True, True, True])
+    MultiThresholds([raw, lp], ["momentum:gain=30", "momentum:gain=30 low-pass 20 Hz"]).to_json(tmp_path / "m2.json")
+    out2 = tmp_path / "cpp2"
+    info = json.loads(mbcd("export-cpp", "--model", tmp_path / "model.json", "--thresholds", tmp_path / "m2.json",
+                           "--out-dir", out2, "--json").stdout)
+    _, blocks = read_channel_file(info["thresholds"])
+    assert blocks[1]["rest_only"] == [0.0, 1.0, 0.0, 1.0, 1.0, 1.0] and "rest_only" not in blocks[0]
+    for name in ("moving", "ramp"):
+        log = logs[name]
+        x, y, qdd = signals(log)
+        py = detect_multi([(raw, x), (lp, x)], log.t, qd=log.qd, qdd=qdd, command=command_signal(log, K), rearm=True)
+        ev = parsed(monitor(name).stdout)
+        assert ev and [e[0] for e in ev] == pytest.approx([e.time for e in py.events], abs=1e-6), (name, ev, py.events)
+        assert [(e[2], e[3]) for e in ev] == [(e.channel, e.first_joint + 1) for e in py.events]

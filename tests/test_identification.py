@@ -761,3 +761,82 @@ def test_split_gaps_processes_each_segment_on_its_own(tmp_path):
     with pytest.raises(InputError, match="every gap-free segment .* shorter than the 22 samples"):
         process_segments(np.r_[np.arange(10) * 0.01, 100 + np.arange(10) * 0.01], q[:20], qd[:20],
                          split_gaps=True)
+
+
+# ---------------------------------------------------------------------------- Stribeck term
+def _stribeck_data(stribeck: bool, noise: float = 0.05, seed: int = 1):
+    """Slow Fourier motion (many samples inside the Stribeck region) of a truth with smooth sign
+    tanh(qd / 0.01) and, with ``stribeck``, fs = 1.25 fc, vst = 0.05 rad/s on every joint."""
+    from mbcd.io import Log
+
+    r = ur10e()
+    truth = _truth(r)
+    rt = r.with_parameters(truth)
+    rt.set_friction_sign("smooth", 0.01)
+    fc = truth.reshape(r.n, 14)[:, 12]
+    if stribeck:
+        rt.set_friction_stribeck(1.25 * fc, np.full(r.n, 0.05))
+    tr = _trajectory(r.n, seed, amp=0.3)
+    t, q, qd, qdd = tr.sample(200.0)
+    tau = rt.inverse_dynamics(q, qd, qdd) + np.random.default_rng(seed + 7).normal(0, noise, (t.size, r.n))
+    assert np.mean(np.abs(qd) < 0.05) > 0.05  # the data do visit the Stribeck region
+    return r, truth, Log(t=t, q=q, qd=qd, tau=tau, meta={"source": "synthetic"})
+
+
+def test_identify_with_stribeck_recovers_it_and_unbiases_fc(tmp_path):
+    """identify(stribeck=True) on data of a truth with a Stribeck term: fs and vst per joint
+    recovered, fc within 5 % (median 1.5 %; the linear fit alone puts fc 10-15 % high: its Coulomb term
+    absorbs the breakaway excess); the term reaches the model's robot() and its JSON."""
+    r, truth, log = _stribeck_data(True)
+    fc = truth.reshape(r.n, 14)[:, 12]
+    kw = dict(method="ols", friction_sign="smooth", friction_sign_velocity=0.01, processing={"cutoff": 40.0},
+              load_friction=False)
+    lin, _ = identify(r, log, **kw)
+    m, fit = identify(r, log, stribeck=True, **kw)
+    info = m.meta["stribeck"]
+    assert info["kept"] == list(range(1, r.n + 1))
+    nf = m.nonlinear_friction
+    np.testing.assert_allclose(nf.fs, 1.25 * fc, rtol=0.03)
+    np.testing.assert_allclose(nf.vst, 0.05, rtol=0.25)  # vst and fc trade off a little (joint 2: 0.039)
+    err_st = np.abs(m.robot().parameters.coulomb / fc - 1)
+    err_lin = np.abs(lin.robot().parameters.coulomb / fc - 1)
+    assert err_st.max() < 0.05 and np.median(err_st) < 0.015 and err_lin.min() > 0.08
+    assert min(info["rms_gain"]) > 0.1
+    # the model evaluates it: its torque matches the truth's far better than the linear model's
+    rt = r.with_parameters(truth)
+    rt.set_friction_sign("smooth", 0.01)
+    rt.set_friction_stribeck(1.25 * fc, np.full(r.n, 0.05))
+    qd = np.tile(np.linspace(-0.2, 0.2, 81)[:, None], (1, r.n))
+    f_true = rt.friction(qd)
+    assert np.abs(m.robot().friction(qd) - f_true).max() < 0.4 * np.abs(lin.robot().friction(qd) - f_true).max()
+    back = IdentifiedModel.from_json(m.to_json(tmp_path / "m.json"))
+    np.testing.assert_allclose(back.robot().friction(qd), m.robot().friction(qd), rtol=0, atol=1e-12)
+
+
+def test_identify_with_stribeck_keeps_none_without_one_and_refuses_a_dead_band():
+    """A truth without the term: no joint gains 2 %, the model is the linear fit's, and a
+    dead-band sign (which zeroes s(qd) where the term lives) is refused by name."""
+    r, truth, log = _stribeck_data(False)
+    kw = dict(method="ols", friction_sign="smooth", friction_sign_velocity=0.01, processing={"cutoff": 40.0},
+              load_friction=False)
+    lin, _ = identify(r, log, **kw)
+    m, _ = identify(r, log, stribeck=True, **kw)
+    assert m.meta["stribeck"]["kept"] == [] and m.nonlinear_friction is None
+    np.testing.assert_allclose(m.standard, lin.standard, rtol=0, atol=1e-9)
+    with pytest.raises(InputError, match="dead_band"):
+        identify(r, log, method="ols", friction_sign="dead_band", friction_sign_velocity=0.01, stribeck=True)
+
+
+def test_fit_stribeck_excess_on_an_analytic_residual():
+    """The excess delta exp(-(qd/vst)^2) s(qd) plus a linear part, no noise: delta and vst to
+    the grid's resolution; a negative excess gives delta = 0."""
+    from mbcd.identification.friction import STRIBECK_VST_CANDIDATES, STRIBECK_VST_RANGE, fit_stribeck_excess
+
+    qd = np.linspace(-0.6, 0.6, 2001)
+    s = np.tanh(qd / 0.01)
+    y = 0.4 * qd + 0.2 * s - 0.1 + 1.5 * np.exp(-(qd / 0.04) ** 2) * s
+    d, v, rms = fit_stribeck_excess(qd, y, s)
+    step = (STRIBECK_VST_RANGE[1] / STRIBECK_VST_RANGE[0]) ** (1 / (STRIBECK_VST_CANDIDATES - 1))
+    assert v == pytest.approx(0.04, rel=step - 1) and d == pytest.approx(1.5, rel=0.1) and rms < 0.05
+    d, v, rms = fit_stribeck_excess(qd, 0.2 * s - 1.0 * np.exp(-(qd / 0.04) ** 2) * s, s)
+    assert d == 0.0

@@ -39,14 +39,15 @@ def test_filter_settling_time_is_where_the_step_transient_falls_below_one_percen
         filter_settling_time({"kind": "notch"})
 
 
-def _run(seed, T=20.0, move=(8.0, 10.0), push=None, name="run", wander=0.0):
-    """Two joints at rest (holding 5 and -1 N*m), joint 1 moving between move[0] and move[1] s,
-    at rest again (holding -4 and 0.5 N*m); white noise SIGMA; a command that ramps 20 ms before
-    the motion; optional push (t0, joint, N*m, rise s, cosine rise)."""
+def _run(seed, T=20.0, move=(8.0, 10.0), push=None, name="run", wander=0.0, hold=True):
+    """Two joints at rest (holding 5 and -1 N*m; ``hold`` False: 0), joint 1 moving between
+    move[0] and move[1] s, at rest again (holding -4 and 0.5 N*m; or 0); white noise SIGMA; a
+    command that ramps 20 ms before the motion; optional push (t0, joint, N*m, rise s, cosine
+    rise)."""
     rng = np.random.default_rng(seed)
     t = np.arange(0, T, 1.0 / FS)
     moving = (t >= move[0]) & (t < move[1])
-    x = np.where(t[:, None] < move[0], [5.0, -1.0], [-4.0, 0.5])
+    x = np.where(t[:, None] < move[0], [5.0, -1.0], [-4.0, 0.5]) * float(hold)
     x[moving] = 0.0
     x = x + rng.standard_normal(x.shape) * SIGMA
     # a slow wander of joint 2 (N*m, 0.7 Hz, random phase): what a creeping wrist's unmodelled
@@ -122,7 +123,7 @@ def test_low_pass_channel_is_rest_only_and_keeps_it_through_json(fitted, tmp_pat
     from mbcd.detection.multi import MultiThresholds
 
     raw, lp = fitted
-    assert lp.rest_only and not raw.rest_only
+    assert lp.rest_only.all() and not raw.rest_only.any()  # fitted without the raw channel: rest-only
     r, c = _run(5)
     lo, up = lp.bounds(r.qd, r.qdd)  # no bounds but the rest band, which needs the estimate
     assert np.all(np.isinf(lo) & (lo < 0)) and np.all(np.isinf(up) & (up > 0))
@@ -137,7 +138,8 @@ def test_low_pass_channel_is_rest_only_and_keeps_it_through_json(fitted, tmp_pat
     assert not lp.detect(x, r.t, qd=r.qd, qdd=r.qdd, command=c).detected
     MultiThresholds([raw, lp], ["momentum", "momentum:low_pass=20"]).to_json(tmp_path / "thr.json")
     back = load_thresholds(tmp_path / "thr.json")
-    assert [ch.rest_only for ch in back.channels] == [False, True]
+    assert [ch.rest_only.tolist() for ch in back.channels] == [[False, False], [True, True]]
+    assert back.channels[1].to_dict()["rest_only"] is True  # every joint: one flag, as before
     assert back.channels[1].filter == lp.filter
     d = raw.to_dict()
     assert "rest_only" not in d  # files written before it read as before
@@ -175,3 +177,52 @@ def test_low_pass_channel_refuses_a_bad_cut_off():
         fit_low_pass_channel([r], FC, 0.0, commands=[c], settling_time=SETTLING)
     with pytest.raises(InputError, match="Hz"):  # at or above Nyquist
         fit_low_pass_channel([r], FC, 600.0, commands=[c], settling_time=SETTLING)
+
+
+def test_low_pass_channel_watches_the_motion_where_it_narrows_the_motion_band(tmp_path):
+    """Per joint in motion (no holding torque, so no step at the motion's start and end, which
+    the filter would smear into the motion): joint 1's motion band is white noise (the filter
+    narrows it), joint 2's the 0.1 N*m wander (it does not): the low-pass channel keeps motion bounds on joint 1
+    only, fitted with LOW_PASS_MOTION_MARGIN_FACTOR x the margin, and fires on an excursion in
+    motion that stays inside the raw band; the per-joint flags survive JSON and the C++ rows."""
+    from mbcd.detection import load_thresholds
+    from mbcd.detection.standstill import LOW_PASS_MOTION_MARGIN_FACTOR, STANDSTILL_MARGIN, low_pass_margins
+    from mbcd.io.control_files import standstill_rows
+
+    runs = [_run(k, name=f"w{k}", wander=0.1, hold=False) for k in range(3)]
+    kw = dict(commands=[c for _, c in runs], settling_time=SETTLING)
+    raw = StandstillThresholds.fit([r for r, _ in runs], FC, **kw)
+    lp = fit_low_pass_channel([r for r, _ in runs], FC, raw=raw, **kw)
+    ratio = np.asarray(lp.fit_info["low_pass_motion_band_ratio"])
+    assert ratio[0] < 0.5 < ratio[1]
+    assert lp.rest_only.tolist() == [False, True]
+    # the margins: motion x the factor, rest band unchanged
+    assert low_pass_margins({}) == {"margin": LOW_PASS_MOTION_MARGIN_FACTOR * STANDSTILL_MARGIN,
+                                    "rest_margin": STANDSTILL_MARGIN}
+    assert lp.motion.margin == pytest.approx(LOW_PASS_MOTION_MARGIN_FACTOR * raw.margin)
+    # an excursion while joint 1 moves: 1.5x the low-pass motion band, inside the raw one
+    r, c = _run(9, wander=0.1, hold=False)
+    amp = 1.5 * lp.motion.upper0[0]
+    assert amp < 0.6 * raw.motion.upper0[0]
+    x = r.tau_d.copy()
+    x[(r.t > 9.0) & (r.t < 9.3), 0] += amp
+    res = lp.detect(x, r.t, qd=r.qd, qdd=r.qdd, command=c)
+    assert res.detected and 9.0 < res.first_time < 9.05 and res.events[0].first_joint == 0
+    a = raw.detect(x, r.t, qd=r.qd, qdd=r.qdd, command=c)  # only a noise peak could take it there
+    assert not a.detected or a.first_time > res.first_time
+    # the same excursion on joint 2 (rest-only in this channel): its bounds are infinite in motion
+    lo, up = lp.bounds(r.qd, r.qdd)
+    assert np.all(np.isinf(up[:, 1])) and np.all(np.isfinite(up[:, 0]))
+    d = lp.to_dict()
+    assert d["rest_only"] == [False, True]
+    lp.to_json(tmp_path / "lp.json")
+    assert load_thresholds(tmp_path / "lp.json").rest_only.tolist() == [False, True]
+    m = lp.motion
+    rows = dict(standstill_rows(tmp_path / "x.txt", m.lower0, m.upper0, m.upper_coef, m.lower_coef,
+                                reversal_velocity=m.reversal_velocity, rest_bound=lp.rest_bound,
+                                rest_velocity=lp.rest_velocity, settle_time=lp.settle_time,
+                                startup_time=lp.startup_time, baseline_time=lp.baseline_time,
+                                drift_time=lp.drift_time, drift_gate=lp.drift_gate, rest_only=lp.rest_only))
+    assert np.asarray(rows["rest_only"]).tolist() == [0.0, 1.0]
+    with pytest.raises(InputError, match="rest_only has 3 entries"):
+        StandstillThresholds(lp.motion, lp.rest_bound, rest_only=[True, False, True])

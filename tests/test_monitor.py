@@ -58,7 +58,7 @@ def d(tmp_path_factory):
     multi = load_thresholds(d / "multi.json")
     default = load_thresholds(d / "thr.json")  # the standstill channel and its low-pass channel
     assert [c.type for c in channels_of(default)] == ["standstill", "standstill"]
-    assert channels_of(default)[1].rest_only and channels_of(default)[1].filter["kind"] == "low_pass"
+    assert channels_of(default)[1].filter["kind"] == "low_pass"
     MultiThresholds([*channels_of(default), multi.channels[1]], ["standstill", "standstill, low-pass",
                                                                  multi.names[1]]).to_json(d / "mixed.json")
     return d

@@ -461,7 +461,7 @@ void test_no_allocation() {
   c.settle_gate = 0.5;
   c.settle_gate_floor = Eigen::Vector2d(0.3, 0.1);
   for (const bool rest_only : {false, true}) {
-    c.rest_only = rest_only;
+    c.rest_only.assign(2, rest_only);
     mbcd::StandstillDetector det(c);
     Eigen::Vector2d x, qd, qdd(0.0, 0.0), cmd;
     const long long before = mbcd_test::allocations();
@@ -482,7 +482,7 @@ void test_no_allocation() {
 void test_rest_only_fires_through_the_rest_band_alone() {
   mbcd::StandstillConfig plain = make_config();
   mbcd::StandstillConfig only = plain;
-  only.rest_only = true;
+  only.rest_only.assign(2, true);
   mbcd::StandstillDetector a(plain), b(only);
   Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
   int fired_a = -1, fired_b = -1, first_a = -1;
@@ -533,10 +533,50 @@ void test_rest_only_fires_through_the_rest_band_alone() {
   CHECK(fired_c == 250 && c.event().first_joint == 1);
 }
 
+// rest_only per joint: joint 1 rest-only, joint 2 not. While moving, joint 1's bounds are
+// infinite and its excursion does not fire; the same excursion on joint 2 fires through its
+// motion bounds; at rest both joints have their band around the baseline. A rest_only of the
+// wrong length is refused.
+void test_rest_only_per_joint() {
+  mbcd::StandstillConfig c = make_config();
+  c.rest_only = {true, false};
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (const int j : {0, 1}) {
+    mbcd::StandstillDetector d(c);
+    Eigen::Vector2d x, qd, qdd = Eigen::Vector2d::Zero();
+    int fired = -1;
+    for (int k = 0; k < 300; ++k) {
+      const double t = k * kDt;
+      const bool moving = (t >= 0.5 && t < 1.0);
+      qd << (moving ? 0.5 : 0.0), 0.0;
+      x.setZero();
+      if (moving) x[j] = 30.0;  // beyond the +-20 motion band
+      const DetectionStatus s = d.step(x, qd, qdd, t);
+      if (moving) {
+        CHECK(d.upper()[0] == kInf && d.lower()[0] == -kInf);
+        CHECK(std::isfinite(d.upper()[1]) && std::isfinite(d.lower()[1]));
+      }
+      if (k == 240) {  // settled at rest: a finite band on both joints
+        CHECK(d.mode() == StandstillMode::kRest);
+        CHECK(std::isfinite(d.upper()[0]) && std::isfinite(d.upper()[1]));
+      }
+      if (s == DetectionStatus::kDetected && fired < 0) fired = k;
+    }
+    if (j == 0) {
+      CHECK(fired == -1);  // the rest-only joint: no alarm in motion
+    } else {
+      CHECK(fired == 50 && d.event().first_joint == 1);
+    }
+  }
+  c.rest_only = {true, false, true};
+  CHECK_THROWS(c.validate(), std::invalid_argument);
+}
+
 }  // namespace
 
 int main() {
   test_startup_and_rest_band();
+  test_rest_only_per_joint();
   test_new_baseline_every_stop();
   test_command_change_while_at_rest();
   test_drift_tracked_slow_push_not_absorbed();

@@ -27,8 +27,9 @@
 //   kg m^2, N*m*s/rad, N*m, N*m; inertia about the joint frame origin), plus an optional
 //   line "sign_velocity V" (rad/s, smooth friction sign tanh(qd/V); 0 = exact sign) or
 //   "dead_band V" (sign 0 for |qd| < V), and an optional "load_friction mu1 .. mun" (friction
-//   rising with the transmitted torque, mu |tau| s(qd)). It replaces every parameter of the URDF. (An optional
-//   Stribeck term of the identified model is not read: `mbcd export-cpp` refuses such a model.)
+//   rising with the transmitted torque, mu |tau| s(qd)), and optional "stribeck_fs fs1 .. fsn" and
+//   "stribeck_vst v1 .. vn" (N*m, rad/s: the Stribeck term (fs - fc) exp(-(qd/vst)^2) s(qd); fs nan:
+//   none on that joint). It replaces every parameter of the URDF.
 // THRESHOLDS.txt: version 1, "lower l1 .. ln", "upper u1 .. un" (N*m) and optionally
 //   "min_duration K" (static bounds); or version 2 (`version 2`, a bare scheme keyword
 //   static | time_varying | standstill, `momentum_gain L`, and the scheme's keys: see
@@ -201,7 +202,15 @@ mbcd::StandstillConfig detector_config(const Keyed& f, const std::string& path, 
     // absent (a file written before the noise floor, or the gate off): no floor
     if (f.count("settle_gate_floor")) c.settle_gate_floor = to_vector(one(f, "settle_gate_floor", path, N));
     // absent (a file written before it): 0, the motion bounds apply as well
-    if (f.count("rest_only")) c.rest_only = scalar(f, "rest_only", path) != 0.0;
+    // one number (every joint) or one per joint
+    if (f.count("rest_only")) {
+      const auto& r = f.find("rest_only")->second;
+      if (r.size() == 1) {
+        c.rest_only.assign(N, r[0] != 0.0);
+      } else {
+        for (const double v : one(f, "rest_only", path, N)) c.rest_only.push_back(v != 0.0);
+      }
+    }
   }
   try {
     c.validate();
@@ -380,6 +389,15 @@ int main(int argc, char** argv) {
         model.set_friction_sign(mbcd::FrictionSign::dead_band, one(p, "dead_band", params_path, 1)[0]);
       // friction rising with the transmitted torque, mu |tau| s(qd) (the observers use the measured tau)
       if (p.count("load_friction")) model.set_load_friction(to_vector(one(p, "load_friction", params_path, n)));
+      // the Stribeck term (fs - fc) exp(-(qd/vst)^2) s(qd); fs nan: none on that joint
+      if (p.count("stribeck_fs") || p.count("stribeck_vst")) {
+        try {
+          model.set_friction_stribeck(to_vector(one(p, "stribeck_fs", params_path, n)),
+                                      to_vector(one(p, "stribeck_vst", params_path, n)));
+        } catch (const std::invalid_argument& e) {
+          throw BadInput(params_path + ": " + e.what());
+        }
+      }
     }
     const Channels ch = read_channels(thr_path, n);
     const int K = static_cast<int>(ch.configs.size());

@@ -186,7 +186,8 @@ def _identify(cfg, ident, base, truth, id_runs, out, summary, clock) -> dict:
     fits = {}
     for method, attempts in DEMO_IDENTIFICATIONS.items():
         vi = identify_virtual(ident, [id_runs.unloaded.log], gains.gains, attempts, base=base,
-                              processing=PROCESSING, sign_velocity=truth.sign_velocity)
+                              processing=PROCESSING, sign_velocity=truth.sign_velocity,
+                              stribeck=True)  # as `mbcd identify`
         summary["identification"][method] = vi.summary(pb_true)  # a failure is reported, never hidden
         if not vi.ok:
             continue

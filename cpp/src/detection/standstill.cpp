@@ -45,6 +45,9 @@ void StandstillConfig::validate() const {
   const int n = nv();
   require(rest_bound.size() == n, "rest_bound has " + std::to_string(rest_bound.size()) + " entries; expected " +
                                       std::to_string(n) + " (one per joint)");
+  require(rest_only.empty() || static_cast<int>(rest_only.size()) == n,
+          "rest_only has " + std::to_string(rest_only.size()) + " entries; expected " + std::to_string(n) +
+              " (one per joint) or none");
   for (int i = 0; i < n; ++i) {
     require(rest_bound[i] > 0 && !std::isnan(rest_bound[i]),
             "rest_bound of joint " + std::to_string(i + 1) + " is " + std::to_string(rest_bound[i]) +
@@ -191,11 +194,13 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
   // 3. bounds: the motion bounds, narrowed at rest to the band around the baseline (a
   //    rest-only channel: nothing but that band)
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  if (config_.rest_only) {
-    lower_.setConstant(-kInf);
-    upper_.setConstant(kInf);
-  } else {
-    config_.motion.bounds(qd, qdd, lower_, upper_);
+  config_.motion.bounds(qd, qdd, lower_, upper_);
+  if (!config_.rest_only.empty()) {
+    for (int i = 0; i < n; ++i) {
+      if (!config_.is_rest_only(i)) continue;
+      lower_[i] = -kInf;
+      upper_[i] = kInf;
+    }
   }
   if (mode_ == StandstillMode::kRest) {
     for (int i = 0; i < n; ++i) {

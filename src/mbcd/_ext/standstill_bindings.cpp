@@ -1,10 +1,12 @@
 // Bindings of the standstill-aware detector (mbcd/detection/standstill.hpp): per-sample
 // step(), a batch run() and trace() over a whole log in C++ with the GIL released.
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/variant.h>
 #include <nanobind/stl/vector.h>
 
 #include <limits>
 #include <optional>
+#include <variant>
 #include <vector>
 
 #include "batch.hpp"
@@ -62,13 +64,14 @@ void bind_standstill(nb::module_& m) {
       "rad/s and the command within command_tolerance of its value at rest entry. While settling, any "
       "|qd_i| > creep_velocity_i (rad/s; None, 0 or inf: off) restarts the settle timer, and so does any "
       "|tau_d_i - baseline_i| > max(settle_gate * rest_bound_i, settle_gate_floor_i) (settle_gate 0 or inf: "
-      "off; settle_gate_floor N*m, None: no floor). rest_only: fire through the rest band alone (no bounds "
-      "while moving or settling).")
+      "off; settle_gate_floor N*m, None: no floor). rest_only: True, or per joint (n bools): fire through the "
+      "rest band alone (no bounds while moving or settling).")
       .def("__init__",
            [](mbcd::StandstillDetector* self, const mbcd::TimeVaryingThresholdDetector& motion,
               const Eigen::VectorXd& rest_bound, double rest_velocity, const OptVec& command_tolerance,
               double settle_time, double startup_time, double baseline_time, double drift_time, double drift_gate, int min_duration,
-              const OptVec& creep_velocity, double settle_gate, const OptVec& settle_gate_floor, bool rest_only) {
+              const OptVec& creep_velocity, double settle_gate, const OptVec& settle_gate_floor,
+              const std::variant<bool, std::vector<bool>>& rest_only) {
              mbcd::StandstillConfig c;
              c.motion = motion.config();
              c.rest_bound = rest_bound;
@@ -83,7 +86,11 @@ void bind_standstill(nb::module_& m) {
              if (creep_velocity) c.creep_velocity = *creep_velocity;
              c.settle_gate = settle_gate;
              if (settle_gate_floor) c.settle_gate_floor = *settle_gate_floor;
-             c.rest_only = rest_only;
+             if (const bool* all = std::get_if<bool>(&rest_only)) {
+               if (*all) c.rest_only.assign(static_cast<std::size_t>(c.motion.nv()), true);
+             } else {
+               c.rest_only = std::get<std::vector<bool>>(rest_only);
+             }
              new (self) mbcd::StandstillDetector(std::move(c));
            },
            "motion"_a, "rest_bound"_a, "rest_velocity"_a = 0.01, "command_tolerance"_a = nb::none(),
@@ -125,7 +132,14 @@ void bind_standstill(nb::module_& m) {
                    },
                    "N*m, the settle gate's least threshold per joint (None: no floor)")
       .def_prop_ro("uses_command", [](const mbcd::StandstillDetector& d) { return d.config().uses_command(); })
-      .def_prop_ro("rest_only", [](const mbcd::StandstillDetector& d) { return d.config().rest_only; })
+      .def_prop_ro(
+          "rest_only",
+          [](const mbcd::StandstillDetector& d) {
+            std::vector<bool> out(static_cast<std::size_t>(d.nv()));
+            for (int i = 0; i < d.nv(); ++i) out[static_cast<std::size_t>(i)] = d.config().is_rest_only(i);
+            return out;
+          },
+          "per joint: fires through its rest band alone")
       .def("run",
            [](mbcd::StandstillDetector& d, const RowsIn& tau_d, const RowsIn& qd, const RowsIn& qdd,
               const TimesIn& t, const OptRows& command, bool rearm) {

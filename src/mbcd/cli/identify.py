@@ -152,6 +152,10 @@ def identify(
              "torque reaches 3x their fc, or --load-friction-joints)"),
     load_friction_joints: Optional[str] = typer.Option(
         None, "--load-friction-joints", help="1-based joints for mu, e.g. 2,3 (default: by the gravity rule)"),
+    stribeck: Optional[bool] = typer.Option(
+        None, "--stribeck/--no-stribeck",
+        help="also fit the Stribeck term (fs - fc) exp(-(qd/vst)^2) s(qd), alternating with the linear fit; a joint "
+             "keeps it where it lowers its RMS by >= 5 % (default: on, off with --friction-sign dead_band)"),
     overwrite: Overwrite = False,
     as_json: AsJson = False,
 ) -> None:
@@ -165,12 +169,16 @@ def identify(
                         consistency=consistency, mass_bound=mass_bound,
                         friction_sign=opt.friction_sign(friction_sign, sign_velocity), split_gaps=split_gaps,
                         overwrite=overwrite, load_friction=load_friction,
-                        load_friction_joints=_joints(load_friction_joints, r.n_joints))
+                        load_friction_joints=_joints(load_friction_joints, r.n_joints), stribeck=stribeck)
     if as_json:
         print_json(res.summary())
     else:
         mu = res.model.load_friction
         lf = "" if mu is None else f", load-dependent friction mu {numbers(mu, '.3f')}"
+        st = res.model.meta.get("stribeck")
+        if st is not None:
+            lf += (f", Stribeck friction on joints {st['kept']}" if st["kept"] else
+                   ", no Stribeck term (it lowers no joint's RMS by 5 %)")
         console.print(f"{method}: {res.fit.pi_b.size} base parameters{lf}, fit RMS against the filtered torque "
                       f"{numbers(res.fit.residual_rms, '.2f')} N*m (mbcd validate: against the raw current); "
                       f"wrote {out}")

@@ -162,6 +162,13 @@ DEFAULT_LOW_PASS_CHANNEL = 20.0
 #: 0.69 of the raw band gave a held-out false alarm in 90 min; the real UR10e's bands come out at
 #: 0.81-0.99, the virtual UR10e's joints 1-3 at 0.27-0.37, the Panda's joints 1-4 at 0.21-0.42
 LOW_PASS_MIN_NARROWING = 0.5
+
+#: the low-pass channel's motion bounds are fitted with this many times the fit's margin (its
+#: rest band with the margin itself). In motion its band is set by the identified model's error,
+#: not by white noise, and a narrow band has a heavier relative tail: on the virtual Panda, with
+#: the fit margin, one held-out run of 30 min crossed joint 1's band (0.144 N*m) by 1 % at
+#: 1.4 rad/s
+LOW_PASS_MOTION_MARGIN_FACTOR = 2.0
 #: mode codes of the C++ detector (trace())
 _MOVING, _SETTLING, _REST = 0, 1, 2
 
@@ -359,9 +366,10 @@ class StandstillThresholds(_Base):
     ``creep_velocity`` (n,) rad/s or None (off; 0 or inf: off for that joint): while settling,
     any |qd_i| above it restarts the settle timer; ``settle_gate`` (>= 0; 0 or inf: off): while
     settling, any |tau_d_i - b_i| > max(settle_gate * rest_bound_i, settle_gate_floor_i) restarts
-    it too; ``settle_gate_floor`` (n,) N*m or None (no floor); ``rest_only``: fire through the
-    rest band alone, never through the motion bounds (the low-pass channel,
-    :func:`fit_low_pass_channel`; the C++ ``StandstillConfig::rest_only``)."""
+    it too; ``settle_gate_floor`` (n,) N*m or None (no floor); ``rest_only`` bool or (n,) bools
+    (stored as (n,) bools): joint i fires through its rest band alone, never through the motion
+    bounds (the low-pass channel, :func:`fit_low_pass_channel`; the C++
+    ``StandstillConfig::rest_only``)."""
 
     motion: TimeVaryingThresholds
     rest_bound: np.ndarray
@@ -375,7 +383,7 @@ class StandstillThresholds(_Base):
     creep_velocity: np.ndarray | None = None
     settle_gate: float = 0.0
     settle_gate_floor: np.ndarray | None = None
-    rest_only: bool = False
+    rest_only: bool | np.ndarray = False
     margin: float = field(default=STANDSTILL_MARGIN, kw_only=True)
     type: ClassVar[str] = "standstill"
 
@@ -390,6 +398,11 @@ class StandstillThresholds(_Base):
             self.creep_velocity = np.asarray(self.creep_velocity, float).reshape(-1)
         if self.settle_gate_floor is not None:
             self.settle_gate_floor = np.asarray(self.settle_gate_floor, float).reshape(-1)
+        ro = np.asarray(self.rest_only, bool).reshape(-1)
+        if ro.size not in (1, self.motion.n_joints):
+            raise InputError(f"rest_only has {ro.size} entries; expected 1 or {self.motion.n_joints} (one per joint)",
+                             file=self.source)
+        self.rest_only = np.broadcast_to(ro, (self.motion.n_joints,)).copy()
         try:
             self.detector()  # the C++ config validates every field and names the first problem
         except ValueError as exc:
@@ -504,6 +517,7 @@ class StandstillThresholds(_Base):
                 "motion": motion.fit_info}
         if false_alarm_rate is None:
             info["rest_rule"] = "(1 + margin) max |tau_d - baseline| over the settled rest samples"
+            info["rest_margin"] = float(margin if rest_margin is None else rest_margin)
         else:
             info["rest_rule"] = "tail fit of |tau_d - baseline| for the false-alarm rate"
             info["rest_tail"] = tail_info
@@ -534,7 +548,7 @@ class StandstillThresholds(_Base):
             command_tolerance=self.command_tolerance, settle_time=self.settle_time, startup_time=self.startup_time,
             baseline_time=self.baseline_time, drift_time=self.drift_time, drift_gate=self.drift_gate,
             min_duration=self.min_duration, creep_velocity=self.creep_velocity, settle_gate=self.settle_gate,
-            settle_gate_floor=self.settle_gate_floor, rest_only=bool(self.rest_only))
+            settle_gate_floor=self.settle_gate_floor, rest_only=[bool(v) for v in self.rest_only])
 
     def _inputs(self, tau_d, t, qd, qdd, command, source):
         from .detector import _prepare
@@ -570,10 +584,9 @@ class StandstillThresholds(_Base):
         """(lower, upper) N*m over a run, (N, n) each. The rest band depends on the estimate
         itself (its baseline), so tau_d and t are needed; without them, the motion bounds."""
         if tau_d is None or t is None:
-            if self.rest_only:  # no bounds but the rest band, which needs the estimate
-                inf = np.full(np.shape(qd), np.inf)
-                return -inf, inf
-            return self.motion.bounds(qd, qdd)
+            lo, up = self.motion.bounds(qd, qdd)
+            # a rest-only joint: no bounds but the rest band, which needs the estimate
+            return np.where(self.rest_only, -np.inf, lo), np.where(self.rest_only, np.inf, up)
         lo, up, _, _ = self.trace(tau_d, t, qd=qd, qdd=qdd, command=command)
         return lo, up
 
@@ -592,8 +605,10 @@ class StandstillThresholds(_Base):
                  drift_time=None if math.isinf(self.drift_time) else self.drift_time, drift_gate=self.drift_gate)
         if self.creep_velocity is not None:  # absent: off (files written before the creep rule)
             d["creep_velocity"] = [None if math.isinf(v) else float(v) for v in self.creep_velocity]
-        if self.rest_only:  # absent: false (files written before it)
+        if self.rest_only.all():  # absent: false (files written before it)
             d["rest_only"] = True
+        elif self.rest_only.any():  # per joint
+            d["rest_only"] = [bool(v) for v in self.rest_only]
         if self.uses_settle_gate:  # absent: off (files written before the settle gate)
             d["settle_gate"] = float(self.settle_gate)
             if self.settle_gate_floor is not None:  # absent: no floor (files written before it)
@@ -625,7 +640,7 @@ class StandstillThresholds(_Base):
                    baseline_time=d.get("baseline_time", DEFAULT_BASELINE_TIME),
                    drift_time=math.inf if drift is None else drift, drift_gate=d.get("drift_gate", DEFAULT_DRIFT_GATE),
                    creep_velocity=creep, settle_gate=d.get("settle_gate") or 0.0, settle_gate_floor=floor,
-                   rest_only=bool(d.get("rest_only", False)), **common)
+                   rest_only=d.get("rest_only", False), **common)
 
 
 def fit_low_pass_channel(runs, coulomb, f_cut: float = DEFAULT_LOW_PASS_CHANNEL, *,
@@ -638,47 +653,78 @@ def fit_low_pass_channel(runs, coulomb, f_cut: float = DEFAULT_LOW_PASS_CHANNEL,
     pre-filter and apply at detection. The observer's ``settling_time`` (s) is lengthened by
     the filter's (:func:`mbcd.detection.bandpass.filter_settling_time`): the filter starts at
     the observer's first output, so the channel's start-up lasts as long as both transients.
-    It is **rest-only** (:attr:`StandstillThresholds.rest_only`): it fires through its rest band
-    alone. In motion the filtered estimate is smoother than the raw one, so bounds fitted on it
-    are narrower while the model error they must cover is the same (measured on the virtual
-    Panda: 7 held-out runs of 60 min with false alarms in motion, against 2 for the raw channel
-    alone); the raw channel keeps watching the motion. OR-fuse it with the raw channel
+    Its motion bounds are fitted with :data:`LOW_PASS_MOTION_MARGIN_FACTOR` times the margin
+    (keyword ``margin``, default :data:`STANDSTILL_MARGIN`; the rest band keeps ``rest_margin``,
+    default the margin itself). OR-fuse it with the raw channel
     (:func:`mbcd.detection.detect_multi`, MultiThresholds).
 
-    With ``raw`` (the raw channel's StandstillThresholds), the rest band is kept only on the
-    joints where it is at most ``min_narrowing`` of the raw one (:func:`narrowed_low_pass_channel`),
-    and None is returned when no joint keeps one (the channel would never fire)."""
+    With ``raw`` (the raw channel's StandstillThresholds), each joint keeps a rest band, and
+    watches the motion, only where this channel's band is at most ``min_narrowing`` of the raw
+    one (:func:`as_low_pass_channel`); None is returned when no joint keeps either (the channel
+    would never fire). Without ``raw`` it is rest-only on every joint."""
     from .bandpass import filter_settling_time, filtered_runs, low_pass_spec
 
     if not (f_cut > 0 and math.isfinite(f_cut)):
         raise InputError(f"low-pass channel cut-off {f_cut!r} Hz; expected a finite number > 0")
     spec = low_pass_spec(f_cut, q)
     settle = float(settling_time or 0.0) + filter_settling_time(spec)
-    thr = StandstillThresholds.fit(filtered_runs(runs, spec), coulomb, settling_time=settle, filter=spec, **fit_kw)
+    thr = StandstillThresholds.fit(filtered_runs(runs, spec), coulomb, settling_time=settle, filter=spec,
+                                   **low_pass_margins(fit_kw))
     return as_low_pass_channel(thr, raw, min_narrowing)
+
+
+def low_pass_margins(fit_kw: dict) -> dict:
+    """The keywords of :meth:`StandstillThresholds.fit` for the low-pass channel from those of
+    its raw channel: the motion bounds' ``margin`` times :data:`LOW_PASS_MOTION_MARGIN_FACTOR`,
+    the rest band's ``rest_margin`` (default the raw ``margin``, default :data:`STANDSTILL_MARGIN`)
+    unchanged. Returns a new dict."""
+    kw = dict(fit_kw)
+    margin = kw.get("margin")
+    margin = STANDSTILL_MARGIN if margin is None else float(margin)
+    if kw.get("rest_margin") is None:
+        kw["rest_margin"] = margin
+    kw["margin"] = LOW_PASS_MOTION_MARGIN_FACTOR * margin
+    return kw
 
 
 def as_low_pass_channel(lp: "StandstillThresholds", raw: "StandstillThresholds | None" = None,
                         min_narrowing: float = LOW_PASS_MIN_NARROWING) -> "StandstillThresholds | None":
     """Standstill thresholds ``lp`` fitted on the low-passed estimate, made the scheme's low-pass
-    channel: rest-only, and with ``raw`` (the raw channel's thresholds) a rest band only on the
-    joints where it is at most ``min_narrowing`` times the raw one (:data:`LOW_PASS_MIN_NARROWING`:
-    the joints whose raw band white noise sets), +inf (no band) elsewhere; None when no joint
-    keeps one (the channel would never fire). The fitted band and the ratios are kept in
-    ``fit_info``. Changes and returns ``lp``."""
-    lp.rest_only = True
-    lp.fit_info["rest_only"] = "the low-pass channel watches the rest; in motion the raw channel does"
+    channel. Without ``raw`` it is rest-only on every joint. With ``raw`` (the raw channel's
+    thresholds), per joint:
+
+    - **rest:** a rest band only where it is at most ``min_narrowing`` times the raw one
+      (:data:`LOW_PASS_MIN_NARROWING`: the joints whose raw band white noise sets), +inf (no
+      band) elsewhere;
+    - **motion:** the channel's motion bounds only where their width (lower0..upper0) is at most
+      ``min_narrowing`` times the raw one's, rest-only (:attr:`StandstillThresholds.rest_only`)
+      elsewhere. Where white noise sets the raw motion band (velocity noise through L M(q): the
+      virtual UR10e's joints 1-3, 0.19-0.24 of it with a model identified with its Stribeck term),
+      the filtered channel sees a push in motion 30-80 ms sooner; where the model's error sets it,
+      the narrower band would only spend the margin.
+
+    None when no joint keeps either (the channel would never fire). The fitted band, the ratios
+    and the joints are kept in ``fit_info``. Changes and returns ``lp``."""
+    n = lp.n_joints
     if raw is None:
+        lp.rest_only = np.ones(n, bool)
+        lp.fit_info["rest_only"] = "the low-pass channel watches the rest; in motion the raw channel does"
         return lp
     if not (0 < min_narrowing <= 1):
         raise InputError(f"min_narrowing {min_narrowing!r}; expected a fraction in (0, 1]")
     ratio = lp.rest_bound / raw.rest_bound
     keep = ratio <= min_narrowing
+    m, rm = lp.motion, raw.motion
+    motion_ratio = (m.upper0 - m.lower0) / (rm.upper0 - rm.lower0)
+    watch = motion_ratio <= min_narrowing
     lp.fit_info.update(low_pass_fitted_rest_bound=lp.rest_bound.tolist(), low_pass_band_ratio=ratio.tolist(),
-                       low_pass_min_narrowing=float(min_narrowing))
-    if not keep.any():
+                       low_pass_motion_band_ratio=motion_ratio.tolist(),
+                       low_pass_min_narrowing=float(min_narrowing),
+                       rest_only="joints the low-pass channel watches at rest only; in motion the raw channel does")
+    if not (keep.any() or watch.any()):
         return None
     lp.rest_bound = np.where(keep, lp.rest_bound, np.inf)
+    lp.rest_only = ~watch
     return lp
 
 

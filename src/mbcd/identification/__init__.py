@@ -27,7 +27,8 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
              mass_upper_factor: float | None = None, base: BaseParameters | None = None, nominal=None,
              processing: dict | None = None, covariance: str = "hac", split_gaps: bool = False,
              meta: dict | None = None, load_friction: bool = True,
-             load_friction_joints=None) -> tuple[IdentifiedModel, Fit]:
+             load_friction_joints=None, stribeck: bool = False,
+             stribeck_joints=None) -> tuple[IdentifiedModel, Fit]:
     """Identify ``robot``'s parameters from one or more Logs (paper section 2.1).
 
     Each log is processed (:func:`process`: zero-phase filter, central-difference qdd) and
@@ -55,7 +56,14 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     reaches 3x their fc (least squares)
     (:func:`~mbcd.identification.friction.candidate_load_friction_joints`), and kept where it lowers that
     joint's residual by >= 10 % (:data:`~mbcd.identification.friction.LOAD_FRICTION_MIN_GAIN`);
-    stored in the model and in ``meta['load_friction']`` (with each joint's RMS gain)."""
+    stored in the model and in ``meta['load_friction']`` (with each joint's RMS gain).
+
+    ``stribeck=True`` also fits the Stribeck term (fs - fc) exp(-(qd/vst)^2) s(qd) of the
+    core's friction (section 2.1 remark) with the linear model, alternating the two
+    (:func:`mbcd.identification.friction.fit_stribeck_with_linear`) on ``stribeck_joints``
+    (0-based, default all); a joint keeps it where it lowers its residual RMS by >= 5 %
+    (:data:`~mbcd.identification.friction.STRIBECK_MIN_GAIN`). Stored as the model's
+    ``nonlinear_friction`` and in ``meta['stribeck']``. It needs a smooth or exact sign."""
     if method not in METHODS:
         raise ValueError(f"method is {method!r}; expected one of {', '.join(METHODS)}")
     logs = [logs] if not isinstance(logs, (list, tuple)) else list(logs)
@@ -117,6 +125,12 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
                    "rms_gain": [None if not np.isfinite(g) else float(g) for g in gain]}
         mu = mu if mu.any() else None  # none kept: the model has no load-dependent term
     fit = linear_fit(T)
+    nonlinear = None
+    if stribeck:
+        from .friction import fit_stribeck_with_linear
+
+        nonlinear, fit, stribeck_info = fit_stribeck_with_linear(r, Wb, T, np.vstack(Qd), fit, linear_fit,
+                                                                 stribeck_joints)
     m = {"data": sources, "residual_rms": fit.residual_rms.tolist(),
          "friction_sign": {"kind": sign, "velocity": v_sign}}
     if "covariance" in fit.info:
@@ -126,11 +140,14 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
         m["mass_upper_factor"] = mass_upper_factor
     if load_friction:
         m["load_friction"] = attempt
+    if stribeck:
+        m["stribeck"] = stribeck_info
     m.update(meta or {})
     model = IdentifiedModel(robot_name=robot.name, robot_source=robot.source, standard=fit.pi_standard,
                             base=fit.pi_b, base_set=base, drive_gains=K, friction_sign=sign,
                             friction_sign_velocity=v_sign, std=fit.std,
-                            relative_std=fit.relative_std, method=method, meta=m, load_friction=mu)
+                            relative_std=fit.relative_std, method=method, meta=m, load_friction=mu,
+                            nonlinear_friction=nonlinear)
     return model, fit
 
 

@@ -383,3 +383,129 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
         except FitError as exc:
             raise FitError(f"{src}: joint {j + 1}: {exc}") from exc
     return StribeckFriction(*P.T, rms=rms)
+
+
+# ----------------------------------------------------------------------------- Stribeck in identification
+#: a joint keeps the Stribeck term fitted with the linear model (:func:`fit_stribeck_excess`,
+#: ``identify(stribeck=True)``) only where it lowers that joint's residual RMS by at least this
+#: fraction. On data without the term the two extra parameters still fit the zero-phase filter's
+#: smear of the velocity reversals and the noise: up to 2.6 % (an 8 s Fourier run at 100 Hz,
+#: 0.05 N*m noise). With one, the virtual UR10e's joints gain 28-79 %, the Panda's 2-4 % (its
+#: fs / fc ~ 1.3 on fc 0.4-0.6 N*m, near its noise); the real UR10e's excitation run finds no
+#: positive excess on any joint
+STRIBECK_MIN_GAIN = 0.05
+
+#: passes of the alternating fit (Stribeck excess on the residual, then the linear fit on the
+#: torque minus that excess); the second pass moves fs by < 1 % on the virtual robots
+STRIBECK_PASSES = 2
+
+#: candidate Stribeck velocities vst per joint: this many, log-spaced between
+#: :data:`STRIBECK_VST_RANGE` (rad/s; the upper end is also capped at half the joint's fastest,
+#: the lower end raised to twice the sign velocity). Below 0.01 rad/s the term only fits the
+#: zero-phase filter's smear of each velocity reversal (measured: a 3 % "gain" with
+#: vst = 4e-3 on data that have no Stribeck term); joint Stribeck velocities are 0.01-0.1 rad/s
+STRIBECK_VST_CANDIDATES = 40
+STRIBECK_VST_RANGE = (1e-2, 0.5)
+
+
+def stribeck_excess(qd, sign, delta, vst) -> np.ndarray:
+    """The Stribeck part of the core's friction, (fs - fc) exp(-(qd / vst)^2) s(qd) (N*m), for
+    qd (N, n) rad/s, the model's sign s(qd) (N, n) (:func:`model_sign`), delta = fs - fc (n,)
+    N*m and vst (n,) rad/s (> 0)."""
+    qd = np.asarray(qd, float)
+    return np.asarray(delta, float) * np.exp(-(qd / np.asarray(vst, float)) ** 2) * np.asarray(sign, float)
+
+
+def fit_stribeck_excess(qd, residual, sign, *, v_min: float | None = None) -> tuple[float, float, float]:
+    """One joint's Stribeck excess on the residual torque of a linear fit (N*m, (N,)): the
+    least-squares delta = fs - fc >= 0 (N*m) and vst (rad/s) of delta exp(-(qd/vst)^2) s(qd),
+    with a linear correction dfv qd + dfc s + dfo fitted alongside (the linear fit that follows
+    takes it up). vst is searched on :data:`STRIBECK_VST_CANDIDATES` log-spaced values (the
+    model is linear in everything else), from ``v_min`` (default the lower end of
+    :data:`STRIBECK_VST_RANGE`). Returns (delta, vst, rms of what is left, N*m); delta = 0 when
+    no candidate gives a positive excess."""
+    qd = np.asarray(qd, float).reshape(-1)
+    y = np.asarray(residual, float).reshape(-1)
+    s = np.asarray(sign, float).reshape(-1)
+    if not (qd.size == y.size == s.size) or qd.size < 12:
+        raise FitError(f"Stribeck fit needs matching qd, sign and torque with >= 12 samples "
+                       f"(got {qd.size}, {s.size} and {y.size})")
+    vmax = float(np.max(np.abs(qd)))
+    lo = STRIBECK_VST_RANGE[0] if v_min is None else float(v_min)
+    hi = min(STRIBECK_VST_RANGE[1], 0.5 * vmax)
+    A0 = np.column_stack([qd, s, np.ones_like(qd)])
+    base_fit, *_ = np.linalg.lstsq(A0, y, rcond=None)
+    best = (0.0, hi, float(np.sqrt(np.mean((y - A0 @ base_fit) ** 2))))
+    if not hi > lo:
+        return best
+    for vst in np.geomspace(lo, hi, STRIBECK_VST_CANDIDATES):
+        g = np.exp(-(qd / vst) ** 2) * s
+        A = np.column_stack([A0, g])
+        x, *_ = np.linalg.lstsq(A, y, rcond=None)
+        if not x[3] > 0:
+            continue
+        rms = float(np.sqrt(np.mean((y - A @ x) ** 2)))
+        if rms < best[2]:
+            best = (float(x[3]), float(vst), rms)
+    return best
+
+
+def fit_stribeck_with_linear(robot, Wb, T, qd, fit, linear_fit, joints=None, *,
+                             min_gain: float = STRIBECK_MIN_GAIN, passes: int = STRIBECK_PASSES):
+    """The Stribeck term fitted together with the linear model (``identify(stribeck=True)``):
+    alternately the excess (fs - fc) exp(-(qd/vst)^2) s(qd) of each joint on the residual
+    torque of the linear fit (:func:`fit_stribeck_excess`) and the linear fit
+    ``linear_fit(T')`` (a callable returning an estimation :class:`Fit`) on T' = T minus that
+    excess, ``passes`` times. Fitting it after the linear fit alone leaves fc biased: the
+    linear Coulomb term absorbs part of the breakaway excess at low speed (virtual UR10e,
+    fs / fc = 1.2: fc 3 % high on joints 1-2).
+
+    ``robot``: the Robot whose friction sign the regressor uses (smooth or exact; a dead-band
+    sign raises InputError: the core's Stribeck term switches with s(qd), which a dead band
+    zeroes exactly where the excess lives). ``Wb`` (N*n, r), ``T`` (N*n,) N*m of eq. 5
+    (sample-major), ``qd`` (N, n) rad/s of the same samples, ``fit`` the linear fit without
+    the term. ``joints``: 0-based joints to fit (default all); a joint keeps the term only
+    where it lowers its residual RMS by ``min_gain`` (:data:`STRIBECK_MIN_GAIN`).
+
+    Returns (StribeckFriction or None when no joint keeps it, the final linear Fit, info dict
+    for the model's meta)."""
+    n = robot.n_joints
+    if robot.friction_sign == "dead_band":
+        raise InputError("Stribeck friction needs a smooth or exact friction sign (the Stribeck term "
+                         "switches with s(qd), which a dead band zeroes); expected --friction-sign smooth "
+                         "or exact, got dead_band")
+    joints = list(range(n)) if joints is None else sorted({int(j) for j in joints})
+    bad = [j + 1 for j in joints if not 0 <= j < n]
+    if bad:
+        raise InputError(f"Stribeck joints {bad}; expected joints 1..{n}")
+    qd = np.asarray(qd, float)
+    sign = model_sign(robot, qd)
+    v_sign = np.asarray(robot.friction_sign_velocities, float)
+    rms0 = np.asarray(fit.residual_rms, float)
+    delta, vst = np.zeros(n), np.ones(n)
+    T0 = np.asarray(T, float)
+    for _ in range(max(1, int(passes))):
+        e = (T0 - Wb @ fit.pi_b).reshape(-1, n)  # the residual with the excess put back
+        for j in joints:
+            d, v, _ = fit_stribeck_excess(qd[:, j], e[:, j], sign[:, j],
+                                          v_min=max(STRIBECK_VST_RANGE[0], 2.0 * v_sign[j]))
+            delta[j], vst[j] = d, v
+        fit = linear_fit(T0 - stribeck_excess(qd, sign, delta, vst).reshape(-1))
+    gain = 1.0 - np.asarray(fit.residual_rms, float) / rms0
+    keep = np.zeros(n, bool)
+    keep[joints] = (delta[joints] > 0) & (gain[joints] >= min_gain)
+    if not np.all(keep[joints] | (delta[joints] == 0)):  # some dropped: refit without them
+        delta = np.where(keep, delta, 0.0)
+        fit = linear_fit(T0 - stribeck_excess(qd, sign, delta, vst).reshape(-1))
+        gain = 1.0 - np.asarray(fit.residual_rms, float) / rms0
+    info = {"joints": [j + 1 for j in joints], "kept": [int(j) + 1 for j in np.flatnonzero(keep)],
+            "fs_minus_fc": delta.tolist(), "vst": vst.tolist(),
+            "rms_gain": [float(g) if j in joints else None for j, g in enumerate(gain)],
+            "min_gain": float(min_gain), "passes": int(passes)}
+    if not keep.any():
+        return None, fit, info
+    blk = np.asarray(fit.pi_standard, float).reshape(n, -1)
+    fv, fc, fo = blk[:, _INDEX["fv"]], blk[:, _INDEX["fc"]], blk[:, _INDEX["fo"]]
+    rms = np.where(keep, np.asarray(fit.residual_rms, float), np.nan)
+    return StribeckFriction(fv=fv, fc=fc, fs=fc + delta, vs=v_sign, vst=np.where(keep, vst, 1.0), fo=fo,
+                            rms=rms), fit, info

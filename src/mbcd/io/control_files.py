@@ -10,7 +10,9 @@ C ``strtod``-readable, including ``inf`` (an unbounded value, where allowed belo
 Parameter file: an optional friction-sign line (``sign_velocity V``: smooth tanh(qd / V), V = 0
 the exact sign; or ``dead_band V``: 0 for |qd| < V, rad/s), an optional ``load_friction mu1..mun``
 line (the load-dependent Coulomb coefficients, dimensionless: friction gains mu |tau| s(qd)),
-then one line per joint of the 14
+optional ``stribeck_fs fs1..fsn`` and ``stribeck_vst v1..vn`` lines (N*m, rad/s: the Stribeck
+term (fs - fc) exp(-(qd / vst)^2) s(qd) of ``identify(stribeck=True)``; ``nan`` fs and vst: no
+term on that joint), then one line per joint of the 14
 eq. 3 values ``Ixx Ixy Ixz Iyy Iyz Izz hx hy hz m J fv fc fo`` (kg m^2, kg m, kg, kg m^2,
 N*m*s/rad, N*m, N*m; inertia about the joint frame origin).
 
@@ -74,9 +76,10 @@ also the friction-aware scheme: qd and qdd coefficients 0, reversal = the model'
     settle_gate_floor n      N*m (>= 0; inf: gate off for that joint), only with settle_gate: the
                              gate's threshold is max(G * rest_bound_i, settle_gate_floor_i) (the
                              at-rest noise floor); absent: no floor
-    rest_only R              1: the channel fires through its rest band alone, never through the
-                             motion bounds (the standstill scheme's low-pass channel); absent or
-                             0: both (files written before it read as before)
+    rest_only R | n          1: the channel fires through its rest band alone, never through the
+                             motion bounds (the standstill scheme's low-pass channel); n values
+                             (1/0): per joint; absent or 0: both (files written before it read
+                             as before)
     command_drive_gains n    N*m/A; present with command_tolerance: the command is
                              command_i = command_drive_gains_i * i_target_i (the log's target
                              motor current, A), N*m
@@ -136,9 +139,11 @@ def payload_comment(mass: float, com, n_joints: int) -> str:
 
 
 def write_parameter_file(path, standard, *, friction_sign: str = "smooth", sign_velocity: float = 0.0,
-                         comments: Sequence[str] = (), overwrite: bool = False, load_friction=None):
-    """Write ``standard`` (14 n,) eq. 3 parameters, the friction sign and the optional
-    ``load_friction`` (n,) mu to ``path``."""
+                         comments: Sequence[str] = (), overwrite: bool = False, load_friction=None, stribeck=None):
+    """Write ``standard`` (14 n,) eq. 3 parameters, the friction sign, the optional
+    ``load_friction`` (n,) mu and the optional Stribeck term ``stribeck`` {'fs': (n,) N*m,
+    'vst': (n,) rad/s}, NaN fs for a joint without one (rows ``stribeck_fs``, ``stribeck_vst``:
+    F gains (fs - fc) exp(-(qd/vst)^2) s(qd)) to ``path``."""
     pi = np.asarray(standard, float).reshape(-1)
     if pi.size == 0 or pi.size % 14 or not np.all(np.isfinite(pi)):
         raise InputError(f"{pi.size} standard parameters (or a non-finite one); expected 14 finite values per joint "
@@ -155,6 +160,16 @@ def write_parameter_file(path, standard, *, friction_sign: str = "smooth", sign_
             raise InputError(f"load_friction {mu.tolist()}; expected {pi.size // 14} coefficients, each 0 <= mu < 1",
                              file=path)
         lines.append(f"load_friction {_row(mu)}")
+    if stribeck is not None:
+        n = pi.size // 14
+        fs = np.asarray(stribeck["fs"], float).reshape(-1)
+        vst = np.asarray(stribeck["vst"], float).reshape(-1)
+        on = ~np.isnan(fs)
+        if fs.size != n or vst.size != n or not np.all(np.isfinite(fs[on])) or not np.all(vst[on] > 0) \
+                or not np.all(np.isfinite(vst[on])) or not on.any():
+            raise InputError(f"Stribeck fs {fs.tolist()} N*m, vst {vst.tolist()} rad/s; expected {n} each: a finite "
+                             "fs and a finite vst > 0 per joint (fs NaN: no term), on at least one joint", file=path)
+        lines += [f"stribeck_fs {_row(fs)}", f"stribeck_vst {_row(np.where(on, vst, np.nan))}"]
     lines += [_row(b) for b in pi.reshape(-1, 14)]
     return write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
 
@@ -350,14 +365,14 @@ def write_time_varying_file(path, lower0, upper0, upper_coef, lower_coef, *, rev
 def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_velocity: float, rest_bound,
                     rest_velocity: float, settle_time: float, startup_time: float, baseline_time: float,
                     drift_time: float, drift_gate: float, command_tolerance=None, creep_velocity=None,
-                    settle_gate: float = 0.0, settle_gate_floor=None, rest_only: bool = False,
+                    settle_gate: float = 0.0, settle_gate_floor=None, rest_only=False,
                     fitted_speed=None) -> list:
     """The checked rows of a ``standstill`` config (module docstring): the motion config as
     :func:`time_varying_rows`, then the rest band and its timing; ``command_tolerance`` (n,)
     N*m or None (no command); ``creep_velocity`` (n,) rad/s or None (no creep rule: no row);
     ``settle_gate`` (0 or inf: off, no row); ``settle_gate_floor`` (n,) N*m or None (no floor:
-    no row; no row either while the gate is off); ``rest_only`` (a ``rest_only 1`` row; false: no
-    row); ``fitted_speed`` of the motion config (:func:`time_varying_rows`)."""
+    no row; no row either while the gate is off); ``rest_only`` bool or (n,) bools (every joint:
+    a ``rest_only 1`` row; some: a row of n 1/0; none: no row); ``fitted_speed`` of the motion config (:func:`time_varying_rows`)."""
     rows = time_varying_rows(path, lower0, upper0, upper_coef, lower_coef, reversal_velocity, fitted_speed)
     n = len(rows[0][1])
     rows += [("rest_bound", _vec("rest_bound", rest_bound, n, path, allow_inf=True, positive=True)),
@@ -377,8 +392,13 @@ def standstill_rows(path, lower0, upper0, upper_coef, lower_coef, *, reversal_ve
         if settle_gate_floor is not None:
             rows.append(("settle_gate_floor", _vec("settle_gate_floor", settle_gate_floor, n, path, allow_inf=True,
                                                    nonneg=True)))
-    if rest_only:
+    ro = np.asarray(rest_only, bool).reshape(-1)
+    if ro.size not in (1, n):
+        raise InputError(f"rest_only has {ro.size} entries; expected 1 or {n} (one per joint)", file=path)
+    if ro.all():
         rows.append(("rest_only", 1.0))
+    elif ro.any():
+        rows.append(("rest_only", ro.astype(float)))
     return rows
 
 

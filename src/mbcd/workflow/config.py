@@ -228,6 +228,9 @@ class DetectionStudyConfig:
     merge_gap: float = 0.5
     id_rate: float = 200.0
     id_current_noise: float = 0.02
+    #: identify the Stribeck term with the linear model (``identify(stribeck=True)``, the
+    #: default of ``mbcd identify``): the drawn truths have one, fs / fc ~ 1.2
+    id_stribeck: bool = True
     drive_gain_method: str = "tls"
     #: identification attempts ((method, consistency) in turn) when the SDP is asked for
     sdp_attempts: tuple = (("sdp", "full"), ("sdp", "semi"), ("ols", None))

@@ -8,7 +8,7 @@ its pre-filter (the thresholds' ``filter``: a low-pass or band-pass biquad, the 
 in one ``mbcd::MultiDetector`` (any mix of static, time-varying / friction-aware and
 standstill-aware channels). One channel is written as a version-2 file, several as version 3.
 :func:`controller_export` refuses anything else with one line naming what is unsupported:
-another observer, another filter kind, per-joint gains, a nonlinear (Stribeck) friction
+another observer, another filter kind, per-joint gains, a Stribeck friction with its own linear terms
 model.
 """
 from __future__ import annotations
@@ -39,6 +39,9 @@ class ControllerExport:
     #: channels' stored ``friction_sign`` tuning, else the model's own; params.txt carries it)
     friction_sign: str = "smooth"
     sign_velocity: float = 0.0
+    #: the model's Stribeck term, {'fs': (n,) N*m, 'vst': (n,) rad/s} with NaN for joints
+    #: without one (params.txt rows stribeck_fs / stribeck_vst), or None
+    stribeck: Optional[dict] = None
 
     @property
     def multi(self) -> bool:
@@ -96,9 +99,7 @@ def controller_export(im, thr, *, model_file=None, thresholds_file=None) -> Cont
     chans = channels_of(thr)
     names = list(thr.names) if multi else [(thr.observer or {}).get("kind", "tau_d")]
     gains = [_channel_gain(im, c, name, multi, thresholds_file) for name, c in zip(names, chans)]
-    if im.nonlinear_friction is not None:
-        raise InputError("the model has nonlinear (Stribeck) friction, which the C++ example's parameter file "
-                         "cannot carry; expected a model with the linear friction of eq. 1", file=model_file)
+    stribeck = None if im.nonlinear_friction is None else _exportable_stribeck(im, model_file)
     K = None
     if any(c.type == "standstill" and c.uses_command for c in chans):
         K = _standstill_gains(chans, im)  # the K the fit used (fit_info), else the model's
@@ -107,7 +108,29 @@ def controller_export(im, thr, *, model_file=None, thresholds_file=None) -> Cont
                              "model record the drive gains K; expected a model identified with --drive-gains",
                              file=thresholds_file)
     sign, v = _detection_friction_sign(im, chans, names, thresholds_file)
-    return ControllerExport(im, thr, gains, [c.type for c in chans], names, K, sign, v)
+    return ControllerExport(im, thr, gains, [c.type for c in chans], names, K, sign, v, stribeck)
+
+
+def _exportable_stribeck(im, model_file) -> dict:
+    """The Stribeck rows of params.txt for ``im``'s nonlinear friction: {'fs', 'vst'} (n,) with
+    NaN where a joint has none. params.txt carries the standard fv, fc, fo and one sign velocity,
+    so the term must share them (``identify(stribeck=True)``); a model whose nonlinear friction has
+    its own (:func:`mbcd.identification.friction.fit_jointwise`) is refused."""
+    nf = im.nonlinear_friction
+    fit = nf.fitted
+    n = im.n_joints
+    blk = np.asarray(im.standard, float).reshape(n, 14)
+    own = [k for k, col in (("fv", 11), ("fc", 12), ("fo", 13))
+           if not np.allclose(getattr(nf, k)[fit], blk[fit, col], rtol=1e-12, atol=1e-12)]
+    v = 0.0 if im.friction_sign == "exact" else float(im.friction_sign_velocity)
+    if im.friction_sign == "dead_band" or not np.allclose(nf.vs[fit], v, rtol=1e-12, atol=0.0):
+        own.append("vs")
+    if own:
+        raise InputError(f"the model's Stribeck friction has its own {', '.join(own)} (fitted apart from the linear "
+                         "model, e.g. on jointwise runs), which the C++ example's params.txt cannot carry (it takes the "
+                         "standard fv, fc, fo and one sign velocity); expected a model identified with --stribeck or "
+                         "with the linear friction of eq. 1", file=model_file)
+    return {"fs": np.where(fit, nf.fs, np.nan), "vst": np.where(fit, nf.vst, np.nan)}
 
 
 def _detection_friction_sign(im, chans, names, thresholds_file) -> tuple:
@@ -145,7 +168,7 @@ def write_controller_files(ex: ControllerExport, params: Path, thresholds: Path,
     note = [] if im.payload is None else [payload_comment(im.payload.mass, im.payload.com, im.n_joints)]
     write_parameter_file(params, im.loaded_standard, friction_sign=ex.friction_sign,
                          sign_velocity=ex.sign_velocity, comments=[*comments, *note], overwrite=overwrite,
-                         load_friction=im.load_friction)
+                         load_friction=im.load_friction, stribeck=ex.stribeck)
 
 
 def _channel_rows(thr, gain: float, name: str, path):
@@ -163,8 +186,10 @@ def _channel_rows(thr, gain: float, name: str, path):
                 "time-varying bounds (LP fit)"
             rows = time_varying_rows(*tv, m.reversal_velocity, m.fitted_speed)
         else:
-            kind = ("standstill-aware, rest band only" if thr.rest_only else
-                    "standstill-aware bounds (motion config + rest band)")
+            ro = np.asarray(thr.rest_only, bool)
+            kind = ("standstill-aware, rest band only" if ro.all() else
+                    f"standstill-aware bounds (motion config + rest band; joints {(np.flatnonzero(ro) + 1).tolist()} "
+                    "rest band only)" if ro.any() else "standstill-aware bounds (motion config + rest band)")
             rows = standstill_rows(*tv, reversal_velocity=m.reversal_velocity, rest_bound=thr.rest_bound,
                                    rest_velocity=thr.rest_velocity, settle_time=thr.settle_time,
                                    startup_time=thr.startup_time, baseline_time=thr.baseline_time,

@@ -137,6 +137,7 @@ class IdentifyOutcome:
                 "friction_sign": self.model.friction_sign,
                 "friction_sign_velocity": self.model.friction_sign_velocity,
                 "load_friction": None if self.model.load_friction is None else self.model.load_friction.tolist(),
+                "stribeck": self.model.meta.get("stribeck"),
                 "residual_rms": self.fit.residual_rms.tolist(), "out": str(self.out)}
 
 
@@ -145,10 +146,12 @@ def identify_runs(robot, data: Sequence[str], *, out: Path, format: Optional[str
                   consistency: str = "full", mass_bound: Optional[float] = None,
                   friction_sign: tuple = (None, None), split_gaps: bool = False,
                   overwrite: bool = False, load_friction: bool = True,
-                  load_friction_joints=None) -> IdentifyOutcome:
+                  load_friction_joints=None, stribeck: Optional[bool] = None) -> IdentifyOutcome:
     """Identify ``robot``'s dynamic parameters from the runs ``data`` (FILE or FILE@A:B each;
     :func:`mbcd.identification.identify`, with its load-dependent friction options; joints
-    0-based) and write the model JSON to ``out``."""
+    0-based) and write the model JSON to ``out``. ``stribeck``: fit the Stribeck term with the
+    linear model (None: yes, unless the friction sign is a dead band, which the term cannot use;
+    True with a dead band raises InputError)."""
     from ..identification import identify
     from ..io.atomic import check_writable
 
@@ -156,10 +159,12 @@ def identify_runs(robot, data: Sequence[str], *, out: Path, format: Optional[str
     if rows is not None and len(data) > 1:
         raise InputError("--rows is for a single --data run; use FILE@A:B for several")
     logs = [read_run(d, format, rows, joint_names=robot.joint_names, topic=topic) for d in data]
+    if stribeck is None:
+        stribeck = friction_sign[0] != "dead_band"
     model, fit = identify(robot, logs, method=method, consistency=consistency, drive_gains=drive_gains,
                           friction_sign=friction_sign[0], friction_sign_velocity=friction_sign[1],
                           mass_upper_factor=mass_bound, split_gaps=split_gaps, load_friction=load_friction,
-                          load_friction_joints=load_friction_joints)
+                          load_friction_joints=load_friction_joints, stribeck=stribeck)
     model.to_json(out, overwrite=overwrite)
     return IdentifyOutcome(model, fit, method, Path(out))
 

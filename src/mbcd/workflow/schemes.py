@@ -198,7 +198,9 @@ def _commands(logs, K):
     return None if all(c is None for c in cmds) else cmds
 
 
-def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id: dict):
+def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id: dict, low_pass: bool = False):
+    """One channel's thresholds; ``low_pass``: the standstill scheme's low-pass channel (its
+    margins: :func:`mbcd.detection.standstill.low_pass_margins`)."""
     from ..detection import StaticThresholds, TimeVaryingThresholds
 
     kw = dict(settling_time=channel.settling_time, min_duration=options.min_duration, model=model_id,
@@ -229,6 +231,10 @@ def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id
         kw["false_alarm_rate"] = options.false_alarm_rate
     with warnings.catch_warnings():  # the tail fit's warnings are kept in fit_info (rate_summaries)
         warnings.simplefilter("ignore")
+        if low_pass and s == "standstill":
+            from ..detection.standstill import low_pass_margins
+
+            kw = low_pass_margins(kw)
         return fit(runs, *args, **kw)
 
 
@@ -268,13 +274,14 @@ def fit_channels(channels: Sequence[Channel], logs, im, model_path, options: Fit
 
     fits, fitted = [], {}
     for ch, runs in zip(channels, per_channel):
-        thr = _fit_one(ch, runs, commands, im, options, model_id)
-        if ch.name in companions:  # a low-pass channel: rest-only, on the joints it narrows
+        thr = _fit_one(ch, runs, commands, im, options, model_id, low_pass=ch.name in companions)
+        if ch.name in companions:  # a low-pass channel: on the joints it narrows
             parent = companions[ch.name]
             thr = as_low_pass_channel(thr, fitted[parent])
             if thr is None:
-                notes.append(f"scheme standstill: no low-pass channel for {parent}: it narrows no joint's rest band "
-                             f"to {LOW_PASS_MIN_NARROWING:g} of the raw channel's (sensor noise does not set them)")
+                notes.append(f"scheme standstill: no low-pass channel for {parent}: it narrows no joint's rest band or "
+                             f"motion band to {LOW_PASS_MIN_NARROWING:g} of the raw channel's (sensor noise does not "
+                             "set them)")
                 continue
         if commands is not None:  # what the standstill command is, for a controller (export-cpp)
             thr.fit_info["command_signal"] = {"signal": "drive_gains * i_target", "unit": "N*m",

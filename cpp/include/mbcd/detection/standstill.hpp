@@ -35,9 +35,9 @@
 //    (temperature, the holding controller) with time constant drift_time (s), but only
 //    while |tau_d_i - b_i| < drift_gate * rest_bound_i, so a push, however slow, is never
 //    absorbed once it is half-way to the bound.
-//  * rest_only (off by default): the detector fires through its rest band alone. While moving
-//    or settling its bounds are -inf..+inf, and at rest the band around the baseline (a joint
-//    with rest_bound inf: none). For a channel that only watches the rest, e.g. the standstill
+//  * rest_only (per joint, off by default): joint i fires through its rest band alone. While
+//    moving or settling its bounds are -inf..+inf, and at rest the band around the baseline (a
+//    joint with rest_bound inf: none); the other joints keep their motion bounds. For a channel that only watches the rest, e.g. the standstill
 //    scheme's low-pass channel: its estimate is smoother than the raw one, so the motion bounds
 //    fitted on it are narrower and their tail less certain, and in motion the raw channel,
 //    fused by OR, already watches with bounds of its own.
@@ -87,7 +87,8 @@ struct StandstillConfig {
   Vector settle_gate_floor;           ///< N*m, n entries >= 0 (+inf: gate off for joint i), or empty: no floor.
                                       ///< The least gate threshold per joint (only with the gate on)
   int min_duration = 1;               ///< consecutive samples beyond a bound before an event (>= 1)
-  bool rest_only = false;             ///< fire through the rest band alone (+-inf while moving or settling)
+  std::vector<bool> rest_only;        ///< per joint (n entries, or empty: none): joint i fires through its
+                                      ///< rest band alone (+-inf while moving or settling)
 
   /// A standstill config that is never at rest: the time-varying detector itself.
   static StandstillConfig from_time_varying(const TimeVaryingThresholdConfig& tv);
@@ -98,6 +99,8 @@ struct StandstillConfig {
   bool uses_creep() const noexcept;
   /// True when the settle gate is on (settle_gate finite and > 0).
   bool uses_settle_gate() const noexcept;
+  /// True when joint i fires through its rest band alone (rest_only).
+  bool is_rest_only(int i) const noexcept { return !rest_only.empty() && rest_only[static_cast<std::size_t>(i)]; }
   /// N*m, the settle gate's threshold of joint i: max(settle_gate * rest_bound_i, settle_gate_floor_i)
   /// (+inf when the gate is off).
   double settle_gate_threshold(int i) const noexcept;

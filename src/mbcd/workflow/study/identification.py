@@ -205,8 +205,9 @@ class VirtualIdentification:
 
 
 def identify_virtual(robot, logs, drive_gains, attempts, *, base, processing: dict,
-                     sign_velocity: float) -> VirtualIdentification:
-    """Identify (eqs. 6-8) from ``logs`` with ``drive_gains``, trying ``attempts``
+                     sign_velocity: float, stribeck: bool = False) -> VirtualIdentification:
+    """Identify (eqs. 6-8) from ``logs`` with ``drive_gains`` (and with ``stribeck``, the
+    Stribeck term: ``identify(stribeck=True)``), trying ``attempts``
     ((method, consistency) pairs, e.g. SDP full, SDP semi, OLS) in turn; a FitError moves to
     the next one and is kept in ``failures`` (reported, never hidden). Solver warnings of the
     fit are recorded, not printed."""
@@ -220,7 +221,8 @@ def identify_virtual(robot, logs, drive_gains, attempts, *, base, processing: di
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 model, fit = identify(robot, list(logs), method=method, drive_gains=drive_gains,
-                                      friction_sign_velocity=sign_velocity, processing=processing, base=base, **kw)
+                                      friction_sign_velocity=sign_velocity, processing=processing, base=base,
+                                      stribeck=stribeck, **kw)
         except FitError as exc:
             failures.append((method, consistency, str(exc)))
             continue
