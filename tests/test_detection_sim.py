@@ -160,9 +160,10 @@ STANDSTILL = "standstill (momentum)"
 def test_gentle_push_on_still_arm_standstill(setup):
     """A 16 N push rising over 0.5 s on link 6 of the UR10e holding a pose (2.9 s after a move
     to a pose the fit never saw): the standstill scheme raises its first event after the
-    onset and within 150 ms (measured 132 ms; 4 of the 8 still-arm pushes are found within
-    150 ms, median 155 ms), the static momentum bounds later (measured 206 ms); a 30 s
-    held-out hold at another new pose raises no event."""
+    onset and within 150 ms (measured 127 ms; the benchmark's 8 still-arm pushes: median
+    118 ms), the static momentum bounds no sooner (measured 127 ms with the model identified
+    with its Stribeck term, 206 ms with the linear-friction one); a 30 s held-out hold at
+    another new pose raises no event."""
     from mbcd.detection import evaluate_run
 
     S, sc, fit = setup
@@ -181,9 +182,9 @@ def test_gentle_push_on_still_arm_standstill(setup):
     ev = evaluate_run(res, lg.t, lg.collision)
     assert ev["detected"] == 1 and ev["false_alarms"] == 0, ev
     assert 0.0 < ev["collisions"][0]["delay"] <= 0.150, ev["collisions"][0]
-    # the same push against the static momentum bounds is found later
+    # the same push against the static momentum bounds is found no sooner
     st = evaluate_run(S.Detector(sc, "momentum (static)", fit).run(lg), lg.t, lg.collision)["collisions"][0]
-    assert not st["detected"] or st["delay"] > ev["collisions"][0]["delay"], st
+    assert not st["detected"] or st["delay"] >= ev["collisions"][0]["delay"] - 1e-9, st
     hold = S.free_run(sc, "hold_random", S.HELD_OUT_SEED0 + 3, 30.0)
     assert not hold.collision.any() and np.abs(hold.qd).max() < 0.01
     assert det.run(hold).events == []

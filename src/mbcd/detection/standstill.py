@@ -153,21 +153,25 @@ COMMAND_ITERATIONS = 3
 #: UR10e (velocity quantised, 0 at rest) the bands narrow by 10-20 % and push 1 of push_pose_2
 #: is found 22 ms sooner; no false alarm added on either
 DEFAULT_LOW_PASS_CHANNEL = 20.0
-#: the low-pass channel keeps joint i's rest band only where it is at most this fraction of the
-#: raw channel's (elsewhere: none, the raw channel alone watches joint i at rest). Where white
+#: the low-pass channel keeps joint i's rest band (and its motion bounds: the width
+#: lower0..upper0) only where it is at most this fraction of the raw channel's (elsewhere: none,
+#: the raw channel alone watches joint i at rest, or in motion). Where white
 #: noise sets the raw band, the filter cuts it to ~0.2-0.4 of it (0.21 is the Butterworth noise
 #: bandwidth ratio at 1 kHz); where the band is set by slow wander (a wrist creeping through its
 #: unmodelled Stribeck friction, a real UR's held current), both channels see the same wander and
 #: a slightly narrower band only spends the margin: measured on the virtual UR10e, joint 4 at
 #: 0.69 of the raw band gave a held-out false alarm in 90 min; the real UR10e's bands come out at
-#: 0.81-0.99, the virtual UR10e's joints 1-3 at 0.27-0.37, the Panda's joints 1-4 at 0.21-0.42
+#: 0.81-0.99, the virtual UR10e's joints 1-3 at 0.27-0.37, the Panda's joints 1-4 at 0.21-0.42.
+#: In motion (a model identified with its Stribeck term; the low-pass channel's motion bounds
+#: with LOW_PASS_MOTION_MARGIN_FACTOR x the margin) the virtual UR10e's joints 1-3 come out at
+#: 0.25-0.33, its wrist at 0.93-1.09, the Panda's joints 1-3 at 0.48 / 0.52 / 0.47
 LOW_PASS_MIN_NARROWING = 0.5
 
 #: the low-pass channel's motion bounds are fitted with this many times the fit's margin (its
-#: rest band with the margin itself). In motion its band is set by the identified model's error,
-#: not by white noise, and a narrow band has a heavier relative tail: on the virtual Panda, with
-#: the fit margin, one held-out run of 30 min crossed joint 1's band (0.144 N*m) by 1 % at
-#: 1.4 rad/s
+#: rest band with the margin itself). In motion what is left in the filtered estimate is partly
+#: the identified model's error, whose tail is less certain than white noise's, and a narrow band
+#: spends its margin sooner: on the virtual Panda, with the fit margin, one held-out run of 30 min
+#: crossed joint 1's motion band (0.144 N*m) by 1 % at 1.4 rad/s
 LOW_PASS_MOTION_MARGIN_FACTOR = 2.0
 #: mode codes of the C++ detector (trace())
 _MOVING, _SETTLING, _REST = 0, 1, 2
@@ -699,8 +703,9 @@ def as_low_pass_channel(lp: "StandstillThresholds", raw: "StandstillThresholds |
     - **motion:** the channel's motion bounds only where their width (lower0..upper0) is at most
       ``min_narrowing`` times the raw one's, rest-only (:attr:`StandstillThresholds.rest_only`)
       elsewhere. Where white noise sets the raw motion band (velocity noise through L M(q): the
-      virtual UR10e's joints 1-3, 0.19-0.24 of it with a model identified with its Stribeck term),
-      the filtered channel sees a push in motion 30-80 ms sooner; where the model's error sets it,
+      virtual UR10e's joints 1-3, 0.25-0.33 of it with a model identified with its Stribeck term),
+      the fused channels find a gentle push in motion a median 41 ms sooner (30-117 ms over the
+      benchmark's 8 pushes); where the model's error sets it,
       the narrower band would only spend the margin.
 
     None when no joint keeps either (the channel would never fire). The fitted band, the ratios
