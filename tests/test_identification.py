@@ -785,7 +785,7 @@ def _stribeck_data(stribeck: bool, noise: float = 0.05, seed: int = 1):
 
 def test_identify_with_stribeck_recovers_it_and_unbiases_fc(tmp_path):
     """identify(stribeck=True) on data of a truth with a Stribeck term: fs and vst per joint
-    recovered, fc within 5 % (median 1.5 %; the linear fit alone puts fc 10-15 % high: its Coulomb term
+    recovered, fc within 1 % (the linear fit alone puts fc 10-15 % high: its Coulomb term
     absorbs the breakaway excess); the term reaches the model's robot() and its JSON."""
     r, truth, log = _stribeck_data(True)
     fc = truth.reshape(r.n, 14)[:, 12]
@@ -796,11 +796,12 @@ def test_identify_with_stribeck_recovers_it_and_unbiases_fc(tmp_path):
     info = m.meta["stribeck"]
     assert info["kept"] == list(range(1, r.n + 1))
     nf = m.nonlinear_friction
-    np.testing.assert_allclose(nf.fs, 1.25 * fc, rtol=0.03)
-    np.testing.assert_allclose(nf.vst, 0.05, rtol=0.25)  # vst and fc trade off a little (joint 2: 0.039)
+    np.testing.assert_allclose(nf.fs, 1.25 * fc, rtol=0.01)
+    np.testing.assert_allclose(nf.vst, 0.05, rtol=0.1)  # the grid: 8.6 % steps
     err_st = np.abs(m.robot().parameters.coulomb / fc - 1)
     err_lin = np.abs(lin.robot().parameters.coulomb / fc - 1)
-    assert err_st.max() < 0.05 and np.median(err_st) < 0.015 and err_lin.min() > 0.08
+    assert err_st.max() < 0.01 and err_lin.min() > 0.08
+    assert 1 < info["passes"] <= 12
     assert min(info["rms_gain"]) > 0.1
     # the model evaluates it: its torque matches the truth's far better than the linear model's
     rt = r.with_parameters(truth)

@@ -390,14 +390,17 @@ def fit_jointwise(model, logs, *, robot=None, **processing) -> StribeckFriction:
 #: ``identify(stribeck=True)``) only where it lowers that joint's residual RMS by at least this
 #: fraction. On data without the term the two extra parameters still fit the zero-phase filter's
 #: smear of the velocity reversals and the noise: up to 2.6 % (an 8 s Fourier run at 100 Hz,
-#: 0.05 N*m noise). With one, the virtual UR10e's joints gain 28-79 %, the Panda's 2-4 % (its
-#: fs / fc ~ 1.3 on fc 0.4-0.6 N*m, near its noise); the real UR10e's excitation run finds no
-#: positive excess on any joint
+#: 0.05 N*m noise). With one, the virtual UR10e's joints gain 28-79 %; the virtual Panda (fs - fc
+#: 0.1-0.15 N*m) and the real UR10e's excitation run give no positive excess on any joint
 STRIBECK_MIN_GAIN = 0.05
 
-#: passes of the alternating fit (Stribeck excess on the residual, then the linear fit on the
-#: torque minus that excess); the second pass moves fs by < 1 % on the virtual robots
-STRIBECK_PASSES = 2
+#: at most this many passes of the alternation that finds each joint's vst (the excess on the
+#: residual of a least-squares fit, then that fit on the torque minus the excess); it stops once
+#: no vst changes and no excess moves by more than 1e-4 of the largest. On the synthetic
+#: test data 3-5 passes; the alternation alone converges slowly in fc and fs - fc (they trade off
+#: at low speed: fc 4 % high after 2 passes, 0.7 % after 5), so the excess is then solved for
+#: jointly with the base parameters (least squares with one column per joint, vst fixed)
+STRIBECK_PASSES = 12
 
 #: candidate Stribeck velocities vst per joint: this many, log-spaced between
 #: :data:`STRIBECK_VST_RANGE` (rad/s; the upper end is also capped at half the joint's fastest,
@@ -452,20 +455,26 @@ def fit_stribeck_excess(qd, residual, sign, *, v_min: float | None = None) -> tu
 
 def fit_stribeck_with_linear(robot, Wb, T, qd, fit, linear_fit, joints=None, *,
                              min_gain: float = STRIBECK_MIN_GAIN, passes: int = STRIBECK_PASSES):
-    """The Stribeck term fitted together with the linear model (``identify(stribeck=True)``):
-    alternately the excess (fs - fc) exp(-(qd/vst)^2) s(qd) of each joint on the residual
-    torque of the linear fit (:func:`fit_stribeck_excess`) and the linear fit
-    ``linear_fit(T')`` (a callable returning an estimation :class:`Fit`) on T' = T minus that
-    excess, ``passes`` times. Fitting it after the linear fit alone leaves fc biased: the
-    linear Coulomb term absorbs part of the breakaway excess at low speed (virtual UR10e,
-    fs / fc = 1.2: fc 3 % high on joints 1-2).
+    """The Stribeck term fitted together with the linear model (``identify(stribeck=True)``).
+
+    1. vst per joint: alternately the excess (fs - fc) exp(-(qd/vst)^2) s(qd) of each joint on
+       the residual of a least-squares fit of the base parameters (:func:`fit_stribeck_excess`)
+       and that fit on T minus the excess, at most ``passes`` times (:data:`STRIBECK_PASSES`).
+    2. delta = fs - fc per joint: least squares of the base parameters and one excess column per
+       joint together (vst fixed); a joint whose delta comes out <= 0 is dropped and the rest refitted.
+    3. the linear fit ``linear_fit(T')`` (a callable returning an estimation :class:`Fit`, e.g.
+       the SDP) on T' = T minus the excess.
+
+    Fitting the term after the linear fit alone leaves fc biased: the linear Coulomb term has
+    absorbed part of the breakaway excess at low speed (virtual UR10e, fs / fc = 1.2: fc 5 % /
+    3 % high on joints 1-2).
 
     ``robot``: the Robot whose friction sign the regressor uses (smooth or exact; a dead-band
     sign raises InputError: the core's Stribeck term switches with s(qd), which a dead band
     zeroes exactly where the excess lives). ``Wb`` (N*n, r), ``T`` (N*n,) N*m of eq. 5
     (sample-major), ``qd`` (N, n) rad/s of the same samples, ``fit`` the linear fit without
     the term. ``joints``: 0-based joints to fit (default all); a joint keeps the term only
-    where it lowers its residual RMS by ``min_gain`` (:data:`STRIBECK_MIN_GAIN`).
+    where it lowers its residual RMS (of ``linear_fit``) by ``min_gain`` (:data:`STRIBECK_MIN_GAIN`).
 
     Returns (StribeckFriction or None when no joint keeps it, the final linear Fit, info dict
     for the model's meta)."""
@@ -482,15 +491,44 @@ def fit_stribeck_with_linear(robot, Wb, T, qd, fit, linear_fit, joints=None, *,
     sign = model_sign(robot, qd)
     v_sign = np.asarray(robot.friction_sign_velocities, float)
     rms0 = np.asarray(fit.residual_rms, float)
-    delta, vst = np.zeros(n), np.ones(n)
     T0 = np.asarray(T, float)
-    for _ in range(max(1, int(passes))):
-        e = (T0 - Wb @ fit.pi_b).reshape(-1, n)  # the residual with the excess put back
+    Wb = np.asarray(Wb, float)
+    # least squares of the base parameters, factorised once (columns scaled: the regressor's
+    # columns span many orders of magnitude)
+    scale = np.linalg.norm(Wb, axis=0)
+    scale[scale == 0] = 1.0
+    Q, R = np.linalg.qr(Wb / scale)
+
+    def residual(Tp):
+        return Tp - (Wb / scale) @ np.linalg.solve(R, Q.T @ Tp)
+
+    delta, vst = np.zeros(n), np.ones(n)
+    used = 0
+    for used in range(1, max(1, int(passes)) + 1):
+        X = stribeck_excess(qd, sign, delta, vst).reshape(-1)
+        e = (residual(T0 - X) + X).reshape(-1, n)  # the residual with the excess put back
+        old = delta.copy(), vst.copy()
         for j in joints:
-            d, v, _ = fit_stribeck_excess(qd[:, j], e[:, j], sign[:, j],
-                                          v_min=max(STRIBECK_VST_RANGE[0], 2.0 * v_sign[j]))
-            delta[j], vst[j] = d, v
-        fit = linear_fit(T0 - stribeck_excess(qd, sign, delta, vst).reshape(-1))
+            delta[j], vst[j], _ = fit_stribeck_excess(qd[:, j], e[:, j], sign[:, j],
+                                                      v_min=max(STRIBECK_VST_RANGE[0], 2.0 * v_sign[j]))
+        if np.array_equal(vst, old[1]) and np.max(np.abs(delta - old[0])) <= 1e-4 * max(np.max(np.abs(delta)), 1e-9):
+            break
+    # delta jointly with the base parameters, vst fixed
+    on = [j for j in joints if delta[j] > 0]
+    while on:
+        G = np.zeros((qd.shape[0], n, len(on)))
+        for c, j in enumerate(on):
+            G[:, j, c] = np.exp(-(qd[:, j] / vst[j]) ** 2) * sign[:, j]
+        G = G.reshape(-1, len(on))
+        A = np.hstack([Wb / scale, G])
+        x, *_ = np.linalg.lstsq(A, T0, rcond=None)
+        d = x[Wb.shape[1]:]
+        delta[:] = 0.0
+        if np.all(d > 0):
+            delta[on] = d
+            break
+        on = [j for j, dj in zip(on, d) if dj > 0]
+    fit = linear_fit(T0 - stribeck_excess(qd, sign, delta, vst).reshape(-1))
     gain = 1.0 - np.asarray(fit.residual_rms, float) / rms0
     keep = np.zeros(n, bool)
     keep[joints] = (delta[joints] > 0) & (gain[joints] >= min_gain)
@@ -501,7 +539,7 @@ def fit_stribeck_with_linear(robot, Wb, T, qd, fit, linear_fit, joints=None, *,
     info = {"joints": [j + 1 for j in joints], "kept": [int(j) + 1 for j in np.flatnonzero(keep)],
             "fs_minus_fc": delta.tolist(), "vst": vst.tolist(),
             "rms_gain": [float(g) if j in joints else None for j, g in enumerate(gain)],
-            "min_gain": float(min_gain), "passes": int(passes)}
+            "min_gain": float(min_gain), "passes": int(used)}
     if not keep.any():
         return None, fit, info
     blk = np.asarray(fit.pi_standard, float).reshape(n, -1)
