@@ -814,6 +814,25 @@ def test_identify_with_stribeck_recovers_it_and_unbiases_fc(tmp_path):
     np.testing.assert_allclose(back.robot().friction(qd), m.robot().friction(qd), rtol=0, atol=1e-12)
 
 
+def test_stribeck_model_json_is_strict_and_keeps_unfitted_joints():
+    """A model whose Stribeck term is on some joints only: its JSON has no NaN (an unfitted
+    joint's rms is null) and reads back to the same friction."""
+    r, truth, log = _stribeck_data(True)
+    m, _ = identify(r, log, method="ols", friction_sign="smooth", friction_sign_velocity=0.01,
+                    processing={"cutoff": 40.0}, load_friction=False, stribeck=True, stribeck_joints=[0, 1])
+    text = m.to_json()
+    assert "NaN" not in text and json.loads(text)["nonlinear_friction"]["rms"][2:] == [None] * 4
+    back = IdentifiedModel.from_json(text)
+    assert back.nonlinear_friction.fitted.tolist() == [True, True, False, False, False, False]
+    # the term is part of the arm's identity (thresholds fitted with it name it)
+    assert back.arm_parameters_hash() == m.arm_parameters_hash()
+    plain = IdentifiedModel.from_json(text)
+    plain.nonlinear_friction = None
+    assert plain.arm_parameters_hash() != m.arm_parameters_hash()
+    qd = np.tile(np.linspace(-0.2, 0.2, 41)[:, None], (1, r.n))
+    np.testing.assert_array_equal(back.robot().friction(qd), m.robot().friction(qd))
+
+
 def test_identify_with_stribeck_keeps_none_without_one_and_refuses_a_dead_band():
     """A truth without the term: no joint gains 2 %, the model is the linear fit's, and a
     dead-band sign (which zeroes s(qd) where the term lives) is refused by name."""

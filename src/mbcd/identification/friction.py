@@ -162,7 +162,8 @@ class StribeckFriction:
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k).tolist() for k in FIELDS}
-        d["rms"] = None if self.rms is None else self.rms.tolist()
+        # strict JSON: an unfitted joint's rms (NaN) is null
+        d["rms"] = None if self.rms is None else [float(v) if np.isfinite(v) else None for v in self.rms]
         d["model"] = "fv*qd + fc*tanh(qd/vs) + (fs-fc)*exp(-(qd/vst)^2)*tanh(qd/vs) + fo"
         return d
 
@@ -171,7 +172,10 @@ class StribeckFriction:
         missing = [k for k in FIELDS if k not in d]
         if missing:
             raise InputError(f"nonlinear friction lacks {', '.join(missing)}; expected {', '.join(FIELDS)}")
-        return cls(**{k: d[k] for k in FIELDS}, rms=d.get("rms"))
+        rms = d.get("rms")
+        if rms is not None:
+            rms = [np.nan if v is None else v for v in rms]
+        return cls(**{k: d[k] for k in FIELDS}, rms=rms)
 
 
 def fit_stribeck_joint(qd, residual, *, x0=None, v_min: float = 1e-4, load=None) -> tuple[np.ndarray, float]:

@@ -153,13 +153,24 @@ class IdentifiedModel:
     def arm_parameters_hash(self) -> str:
         """:func:`mbcd.detection.parameters_hash` of the arm's ``standard`` vector, without the
         payload: the identity thresholds fitted with the unloaded model carry. The load-dependent
-        friction mu, when present, is part of it (it changes every estimate in motion)."""
+        friction mu and the nonlinear (Stribeck) friction, when present, are part of it (they
+        change the estimates in motion)."""
         from ..detection.thresholds import parameters_hash
 
         return parameters_hash(self._with_mu(self.standard))
 
     def _with_mu(self, v) -> np.ndarray:
-        return v if self.load_friction is None else np.r_[v, self.load_friction]
+        """``v`` with mu and the fitted joints' Stribeck rows appended (nothing for a model
+        without them, so older models keep their hash)."""
+        if self.load_friction is not None:
+            v = np.r_[v, self.load_friction]
+        nf = self.nonlinear_friction
+        if nf is not None:
+            from .friction import FIELDS
+
+            fit = nf.fitted
+            v = np.r_[v, np.concatenate([np.where(fit, getattr(nf, k), 0.0) for k in FIELDS])]
+        return v
 
     def loaded_parameters_hash(self) -> str:
         """The same hash of :attr:`loaded_standard` (equal to the arm's without a payload)."""
