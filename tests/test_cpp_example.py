@@ -304,6 +304,46 @@ def test_cpp_collision_monitor_runs_a_multi_channel_file_like_python(examples, t
     assert p.returncode == 2 and "version-3" in p.stderr
 
 
+def _write_ptp_runs(nominal, tmp_path) -> None:
+    """free.csv (collision-free point-to-point, 6 s at 500 Hz) and hit.csv (a 60 N push at 3 s)."""
+    from mbcd import sim
+
+    for name, seed, coll in (("free", 21, []), ("hit", 22, [sim.Push(t=3.0, link=3, force=60.0, rise=0.1)])):
+        write_log(sim.simulate(nominal, preset="ptp", duration=6.0, rate=500.0, seed=seed, collisions=coll).log,
+                  tmp_path / f"{name}.csv")
+
+
+def _static_events_like_python(examples, nominal, tmp_path, name: str) -> tuple:
+    """Static bounds (margin 0, momentum gain 30) of the model NAME.json fitted on free.csv,
+    exported by `mbcd export-cpp`; the C++ program's events on hit.csv equal the Python path's
+    at the same samples. Returns (the C++ events, params.txt's text)."""
+    from mbcd.detection import load_thresholds
+    from mbcd.identification.model import IdentifiedModel
+    from mbcd.io import read_log
+    from mbcd.observers import make_observer
+    from test_cli_detect import mbcd
+
+    d = tmp_path / name
+    d.mkdir()
+    mbcd("thresholds", "--model", tmp_path / f"{name}.json", "--gain", 30, "--scheme", "static", "--margin", 0.0,
+         "--data", tmp_path / "free.csv", "--out", d / "thr.json")
+    info = json.loads(mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
+                           "--out-dir", d, "--json").stdout)
+    p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
+                        str(tmp_path / "hit.csv"), "--params", info["params"], "--gain", "30"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    ev = _events(p.stdout)
+    im = IdentifiedModel.from_json(tmp_path / f"{name}.json")
+    hit = read_log(tmp_path / "hit.csv")
+    py = load_thresholds(d / "thr.json").detect(make_observer("momentum", im.robot(), gain=30.0).run(hit), hit.t,
+                                                rearm=True)
+    assert ev and len(ev) == len(py.events), (name, ev, py.events)
+    for (t, _), e in zip(ev, py.events):
+        assert t == pytest.approx(e.time, abs=1e-6)
+    return ev, Path(info["params"]).read_text()
+
+
 @needs_cmake
 def test_cpp_collision_monitor_carries_load_dependent_friction(examples, tmp_path):
     """A model with load-dependent friction (mu |tau| s on joints 2-3, issue 14): `mbcd export-cpp`
@@ -312,11 +352,7 @@ def test_cpp_collision_monitor_carries_load_dependent_friction(examples, tmp_pat
     pushed arm (static bounds: the term acts in motion only). The events differ from a model
     without the term, so the line is not ignored."""
     from mbcd import sim
-    from mbcd.detection import load_thresholds
     from mbcd.identification.model import IdentifiedModel
-    from mbcd.io import read_log
-    from mbcd.observers import make_observer
-    from test_cli_detect import mbcd
 
     nominal = ur10e()
     truth = sim.default_truth(nominal)
@@ -325,31 +361,11 @@ def test_cpp_collision_monitor_carries_load_dependent_friction(examples, tmp_pat
         IdentifiedModel.from_standard(nominal, truth.robot.parameters.vector, method="truth",
                                       drive_gains=truth.drive_gains, friction_sign_velocity=truth.sign_velocity,
                                       load_friction=m).to_json(tmp_path / f"{name}.json")
-    for name, seed, coll in (("free", 21, []), ("hit", 22, [sim.Push(t=3.0, link=3, force=60.0, rise=0.1)])):
-        write_log(sim.simulate(nominal, preset="ptp", duration=6.0, rate=500.0, seed=seed, collisions=coll).log,
-                  tmp_path / f"{name}.csv")
+    _write_ptp_runs(nominal, tmp_path)
     events = {}
     for name in ("mu", "plain"):
-        d = tmp_path / name
-        d.mkdir()
-        mbcd("thresholds", "--model", tmp_path / f"{name}.json", "--gain", 30, "--scheme", "static", "--margin", 0.0,
-             "--data", tmp_path / "free.csv", "--out", d / "thr.json")
-        info = json.loads(mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
-                               "--out-dir", d, "--json").stdout)
-        assert ("load_friction 0.0 0.08 0.06" in Path(info["params"]).read_text()) == (name == "mu")
-        p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
-                            str(tmp_path / "hit.csv"), "--params", info["params"], "--gain", "30"],
-                           capture_output=True, text=True, timeout=120)
-        assert p.returncode == 0, p.stderr
-        ev = _events(p.stdout)
-        im = IdentifiedModel.from_json(tmp_path / f"{name}.json")
-        hit = read_log(tmp_path / "hit.csv")
-        py = load_thresholds(d / "thr.json").detect(make_observer("momentum", im.robot(), gain=30.0).run(hit), hit.t,
-                                                    rearm=True)
-        assert ev and len(ev) == len(py.events), (name, ev, py.events)
-        for (t, _), e in zip(ev, py.events):
-            assert t == pytest.approx(e.time, abs=1e-6)
-        events[name] = ev
+        events[name], params = _static_events_like_python(examples, nominal, tmp_path, name)
+        assert ("load_friction 0.0 0.08 0.06" in params) == (name == "mu")
     assert events["mu"] != events["plain"]
 
 
@@ -362,11 +378,8 @@ def test_cpp_collision_monitor_carries_the_stribeck_term(examples, tmp_path):
     model without the term, so the rows are not ignored. A Stribeck model with its own Coulomb
     term (fitted on jointwise runs) is refused naming it."""
     from mbcd import sim
-    from mbcd.detection import load_thresholds
     from mbcd.identification.friction import StribeckFriction
     from mbcd.identification.model import IdentifiedModel
-    from mbcd.io import read_log
-    from mbcd.observers import make_observer
     from test_cli_detect import mbcd
 
     nominal = ur10e()
@@ -384,41 +397,21 @@ def test_cpp_collision_monitor_carries_the_stribeck_term(examples, tmp_path):
                                           friction_sign_velocity=v)
         m.nonlinear_friction = f
         m.to_json(tmp_path / f"{name}.json")
-    for name, seed, coll in (("free", 21, []), ("hit", 22, [sim.Push(t=3.0, link=3, force=60.0, rise=0.1)])):
-        write_log(sim.simulate(nominal, preset="ptp", duration=6.0, rate=500.0, seed=seed, collisions=coll).log,
-                  tmp_path / f"{name}.csv")
+    _write_ptp_runs(nominal, tmp_path)
+    # a term with its own Coulomb coefficient: refused, naming it
+    mbcd("thresholds", "--model", tmp_path / "own.json", "--gain", 30, "--scheme", "static", "--margin", 0.0,
+         "--data", tmp_path / "free.csv", "--out", tmp_path / "own_thr.json")
+    p = mbcd("export-cpp", "--model", tmp_path / "own.json", "--thresholds", tmp_path / "own_thr.json",
+             "--out-dir", tmp_path / "own_out", check=False)
+    assert p.returncode == 2 and "own fc" in p.err and "own.json" in p.err and "--stribeck" in p.err, p.err
     events = {}
-    for name in ("stribeck", "plain", "own"):
-        d = tmp_path / name
-        d.mkdir()
-        mbcd("thresholds", "--model", tmp_path / f"{name}.json", "--gain", 30, "--scheme", "static", "--margin", 0.0,
-             "--data", tmp_path / "free.csv", "--out", d / "thr.json")
-        if name == "own":
-            p = mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
-                     "--out-dir", d, check=False)
-            assert p.returncode == 2 and "own fc" in p.err and "own.json" in p.err and "--stribeck" in p.err, p.err
-            continue
-        info = json.loads(mbcd("export-cpp", "--model", tmp_path / f"{name}.json", "--thresholds", d / "thr.json",
-                               "--out-dir", d, "--json").stdout)
-        text = Path(info["params"]).read_text()
+    for name in ("stribeck", "plain"):
+        events[name], text = _static_events_like_python(examples, nominal, tmp_path, name)
         assert ("stribeck_fs " in text) == (name == "stribeck")
         if name == "stribeck":
             row = next(r for r in text.splitlines() if r.startswith("stribeck_fs ")).split()[1:]
             assert [float(x) for x in row[:3]] == pytest.approx(1.3 * blk[:3, 12], rel=1e-15)
             assert row[3:] == ["nan"] * 3
-        p = subprocess.run([str(examples / "collision_monitor"), str(nominal.source), info["thresholds"],
-                            str(tmp_path / "hit.csv"), "--params", info["params"], "--gain", "30"],
-                           capture_output=True, text=True, timeout=120)
-        assert p.returncode == 0, p.stderr
-        ev = _events(p.stdout)
-        im = IdentifiedModel.from_json(tmp_path / f"{name}.json")
-        hit = read_log(tmp_path / "hit.csv")
-        py = load_thresholds(d / "thr.json").detect(make_observer("momentum", im.robot(), gain=30.0).run(hit), hit.t,
-                                                    rearm=True)
-        assert ev and len(ev) == len(py.events), (name, ev, py.events)
-        for (t, _), e in zip(ev, py.events):
-            assert t == pytest.approx(e.time, abs=1e-6)
-        events[name] = ev
     assert events["stribeck"] != events["plain"]
 
 

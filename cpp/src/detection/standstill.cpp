@@ -195,12 +195,10 @@ DetectionStatus StandstillDetector::step_impl(const ConstVectorRef& tau_d, const
   //    rest-only channel: nothing but that band)
   constexpr double kInf = std::numeric_limits<double>::infinity();
   config_.motion.bounds(qd, qdd, lower_, upper_);
-  if (!config_.rest_only.empty()) {
-    for (int i = 0; i < n; ++i) {
-      if (!config_.is_rest_only(i)) continue;
-      lower_[i] = -kInf;
-      upper_[i] = kInf;
-    }
+  for (int i = 0; i < n; ++i) {
+    if (!config_.is_rest_only(i)) continue;
+    lower_[i] = -kInf;
+    upper_[i] = kInf;
   }
   if (mode_ == StandstillMode::kRest) {
     for (int i = 0; i < n; ++i) {

@@ -15,7 +15,8 @@ from .tail import (BlockMaximaFit, PotFit, RateEstimate, TailBounds, TailWarning
                    fit_block_maxima, fit_pot, level_for_rate, predicted_rate, tail_bounds)
 
 __all__ = [
-    "apply_filter", "band_pass", "band_pass_spec", "filter_settling_time", "filtered_runs", "fit_two_channels", "low_pass", "low_pass_spec",
+    "apply_filter", "band_pass", "band_pass_spec", "filter_settling_time", "filtered_runs", "fit_two_channels",
+    "low_pass", "low_pass_spec",
     "DetectionResult", "Event", "causal_acceleration", "detect_multi",
     "collision_intervals", "detectable_force", "detection_times", "evaluate_run", "false_alarm_rate", "summarize",
     "Run", "StaticThresholds", "TimeVaryingThresholds", "load_thresholds", "model_identity",

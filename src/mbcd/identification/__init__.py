@@ -101,6 +101,7 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
             entry["skipped_segments"] = [list(x) for x in segs.skipped]
         sources.append(entry)
     Wb, T = np.vstack(Ws), np.concatenate(Ts)
+    qd_all = np.vstack(Qd)
     n = r.n_joints
     kw = {"covariance": covariance, "segments": segments}
 
@@ -116,7 +117,7 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
         from .friction import candidate_load_friction_joints, fit_load_friction, model_sign
 
         tau_m = T.reshape(-1, n)
-        sgn = model_sign(r, np.vstack(Qd))
+        sgn = model_sign(r, qd_all)
         js = (candidate_load_friction_joints(r, base, Wb, T, np.vstack(Qs)) if load_friction_joints is None
               else [int(j) for j in load_friction_joints])
         mu, gain = fit_load_friction(Wb, T, tau_m, sgn, js)
@@ -129,8 +130,7 @@ def identify(robot, logs, *, method: str = "sdp", consistency: str = "full", dri
     if stribeck:
         from .friction import fit_stribeck_with_linear
 
-        nonlinear, fit, stribeck_info = fit_stribeck_with_linear(r, Wb, T, np.vstack(Qd), fit, linear_fit,
-                                                                 stribeck_joints)
+        nonlinear, fit, stribeck_info = fit_stribeck_with_linear(r, Wb, T, qd_all, fit, linear_fit, stribeck_joints)
     m = {"data": sources, "residual_rms": fit.residual_rms.tolist(),
          "friction_sign": {"kind": sign, "velocity": v_sign}}
     if "covariance" in fit.info:

@@ -339,8 +339,8 @@ def estimates(channels: Sequence[Channel], log) -> list[np.ndarray]:
 
 def model_path_identity(im, path) -> dict:
     """The model identity stored with thresholds: robot, the arm's parameter hash
-    (:meth:`IdentifiedModel.arm_parameters_hash`: eq. 3 vector and load-dependent friction,
-    without a payload), resolved path."""
+    (:meth:`IdentifiedModel.arm_parameters_hash`: eq. 3 vector, load-dependent and Stribeck
+    friction, without a payload), resolved path."""
     return {"robot": str(im.robot_name), "parameters_hash": im.arm_parameters_hash(), "path": str(Path(path).resolve())}
 
 

@@ -116,21 +116,21 @@ def _exportable_stribeck(im, model_file) -> dict:
     NaN where a joint has none. params.txt carries the standard fv, fc, fo and one sign velocity,
     so the term must share them (``identify(stribeck=True)``); a model whose nonlinear friction has
     its own (:func:`mbcd.identification.friction.fit_jointwise`) is refused."""
-    nf = im.nonlinear_friction
-    fit = nf.fitted
+    r = im.robot()  # what the observers evaluate: the term applied to the model
     n = im.n_joints
-    blk = np.asarray(im.standard, float).reshape(n, 14)
+    std = np.asarray(im.standard, float).reshape(n, 14)
+    got = r.parameters.vector.reshape(n, 14)
     own = [k for k, col in (("fv", 11), ("fc", 12), ("fo", 13))
-           if not np.allclose(getattr(nf, k)[fit], blk[fit, col], rtol=1e-12, atol=1e-12)]
+           if not np.allclose(got[:, col], std[:, col], rtol=1e-12, atol=1e-12)]
     v = 0.0 if im.friction_sign == "exact" else float(im.friction_sign_velocity)
-    if im.friction_sign == "dead_band" or not np.allclose(nf.vs[fit], v, rtol=1e-12, atol=0.0):
+    if im.friction_sign == "dead_band" or not np.allclose(r.friction_sign_velocities, v, rtol=1e-12, atol=0.0):
         own.append("vs")
     if own:
         raise InputError(f"the model's Stribeck friction has its own {', '.join(own)} (fitted apart from the linear "
                          "model, e.g. on jointwise runs), which the C++ example's params.txt cannot carry (it takes the "
                          "standard fv, fc, fo and one sign velocity); expected a model identified with --stribeck or "
                          "with the linear friction of eq. 1", file=model_file)
-    return {"fs": np.where(fit, nf.fs, np.nan), "vst": np.where(fit, nf.vst, np.nan)}
+    return r.friction_stribeck  # {'fs', 'vst'}, NaN where a joint has none
 
 
 def _detection_friction_sign(im, chans, names, thresholds_file) -> tuple:
@@ -187,9 +187,13 @@ def _channel_rows(thr, gain: float, name: str, path):
             rows = time_varying_rows(*tv, m.reversal_velocity, m.fitted_speed)
         else:
             ro = np.asarray(thr.rest_only, bool)
-            kind = ("standstill-aware, rest band only" if ro.all() else
-                    f"standstill-aware bounds (motion config + rest band; joints {(np.flatnonzero(ro) + 1).tolist()} "
-                    "rest band only)" if ro.any() else "standstill-aware bounds (motion config + rest band)")
+            if ro.all():
+                kind = "standstill-aware, rest band only"
+            elif ro.any():
+                kind = (f"standstill-aware bounds (motion config + rest band; joints "
+                        f"{(np.flatnonzero(ro) + 1).tolist()} rest band only)")
+            else:
+                kind = "standstill-aware bounds (motion config + rest band)"
             rows = standstill_rows(*tv, reversal_velocity=m.reversal_velocity, rest_bound=thr.rest_bound,
                                    rest_velocity=thr.rest_velocity, settle_time=thr.settle_time,
                                    startup_time=thr.startup_time, baseline_time=thr.baseline_time,

@@ -229,12 +229,12 @@ def _fit_one(channel: Channel, runs, commands, im, options: FitOptions, model_id
             raise InputError(f"--false-alarm-rate: this version of the {s} fit ({fit.__qualname__}) takes no "
                              "false_alarm_rate yet; expected --margin for now")
         kw["false_alarm_rate"] = options.false_alarm_rate
+    if low_pass and s == "standstill":
+        from ..detection.standstill import low_pass_margins
+
+        kw = low_pass_margins(kw)
     with warnings.catch_warnings():  # the tail fit's warnings are kept in fit_info (rate_summaries)
         warnings.simplefilter("ignore")
-        if low_pass and s == "standstill":
-            from ..detection.standstill import low_pass_margins
-
-            kw = low_pass_margins(kw)
         return fit(runs, *args, **kw)
 
 

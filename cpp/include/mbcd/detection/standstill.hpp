@@ -37,10 +37,9 @@
 //    absorbed once it is half-way to the bound.
 //  * rest_only (per joint, off by default): joint i fires through its rest band alone. While
 //    moving or settling its bounds are -inf..+inf, and at rest the band around the baseline (a
-//    joint with rest_bound inf: none); the other joints keep their motion bounds. For a channel that only watches the rest, e.g. the standstill
-//    scheme's low-pass channel: its estimate is smoother than the raw one, so the motion bounds
-//    fitted on it are narrower and their tail less certain, and in motion the raw channel,
-//    fused by OR, already watches with bounds of its own.
+//    joint with rest_bound inf: none); the other joints keep their motion bounds. For the
+//    standstill scheme's low-pass channel on the joints where filtering does not narrow the
+//    motion band: there the raw channel, fused by OR, already watches the motion.
 //  Every stop starts a new settling period and so a new baseline; a command change while at
 //  rest (e.g. the program starts a motion: the target current changes before the joint
 //  moves) ends the rest at once, before breakaway friction moves tau_d.
